@@ -1,0 +1,35 @@
+# sb3-odirl: every target works from a fresh clone with nothing but python3.11.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+STAMP := $(VENV)/.installed
+# Tests are small; two workers match the 2-core reference machine.
+PYTEST_ARGS ?= -n 2
+
+.PHONY: install test lint format clean
+
+install: $(STAMP)
+
+# torch goes first and pinned: pip then takes the CPU wheel that lies on disk,
+# instead of resolving `torch` through another package to a multi-GB CUDA build.
+$(STAMP): setup.cfg pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade "pip>=23.2" "setuptools>=68" wheel
+	$(PIP) install -c constraints.txt torch==2.13.0
+	$(PIP) install -c constraints.txt -e ".[dev]"
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest $(PYTEST_ARGS) tests
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: $(STAMP)
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

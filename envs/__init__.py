@@ -1,0 +1,10 @@
+"""Paired source/target domains for off-dynamics imitation, registered with Gymnasium.
+
+After ``pip install sb3-odirl``, ``gym.make("OdirlAnt-target-v0")`` works with no
+other import: the ids are registered through the ``gymnasium.envs`` entry point.
+Kept import-light on purpose (see :mod:`odirl_envs.pairs`).
+"""
+
+from odirl_envs.pairs import PAIRS, EnvPair, UnknownPairError, env_ids, pair_of, register_envs
+
+__all__ = ["PAIRS", "EnvPair", "UnknownPairError", "env_ids", "pair_of", "register_envs"]

@@ -1,0 +1,92 @@
+"""Locomotion pairs: the target robot has some actuators disabled.
+
+A disabled actuator's action entry is forced to zero before simulation (the
+paper's code does the same). Which entries is derived from the MuJoCo model,
+not from magic numbers: by actuator name for HalfCheetah, and by leg geometry
+for Ant, whose XML names the legs inconsistently and leaves actuators unnamed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.envs.mujoco.ant_v4 import AntEnv
+from gymnasium.envs.mujoco.half_cheetah_v4 import HalfCheetahEnv
+
+#: HalfCheetah actuators the paper calls "shoulder joint and hip joint".
+HALF_CHEETAH_DISABLED = ("bthigh", "fthigh")
+
+
+class DisabledActuators(gym.ActionWrapper):
+    """Force some action entries to zero before they reach the simulator.
+
+    The caller's action array is never modified; a copy is zeroed.
+
+    :param env: the env to wrap (Box action space).
+    :param indices: action indices to disable.
+    """
+
+    def __init__(self, env: gym.Env, indices: Sequence[int]) -> None:
+        super().__init__(env)
+        if not isinstance(env.action_space, gym.spaces.Box):
+            raise TypeError(f"DisabledActuators needs a Box action space, got {env.action_space}.")
+        n = env.action_space.shape[0]
+        bad = [i for i in indices if not 0 <= i < n]
+        if bad:
+            raise ValueError(f"Actuator indices {bad} are out of range for an action space of size {n}.")
+        self.disabled = tuple(sorted(int(i) for i in indices))
+
+    def action(self, action: np.ndarray) -> np.ndarray:
+        """A copy of ``action`` with the disabled entries set to zero."""
+        action = np.array(action, copy=True)
+        action[..., list(self.disabled)] = 0
+        return action
+
+
+def actuators_by_name(model: mujoco.MjModel, names: Sequence[str]) -> tuple[int, ...]:
+    """Indices of the named actuators in ``model``."""
+    return tuple(model.actuator(name).id for name in names)
+
+
+def hind_leg_actuators(model: mujoco.MjModel, root: str = "torso") -> tuple[int, ...]:
+    """Indices of the actuators that drive the legs behind the ``root`` body along +x.
+
+    Follows actuator -> joint -> body -> leg (the subtree under one child of
+    ``root``). A leg is "hind" when its hip body, the top-most body in the leg that
+    carries a joint, lies at x below the root's x in the model's initial pose.
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    root_id = model.body(root).id
+    hind = []
+    for actuator in range(model.nu):
+        body = model.jnt_bodyid[model.actuator_trnid[actuator, 0]]
+        chain = [body]  # from the actuated body up to the leg's top body (a child of root)
+        while model.body_parentid[chain[-1]] != root_id:
+            if chain[-1] == 0:
+                raise ValueError(f"Actuator {actuator} does not drive a body under {root!r}.")
+            chain.append(model.body_parentid[chain[-1]])
+        hip = next(b for b in reversed(chain) if model.body_jntnum[b] > 0)
+        if data.xpos[hip, 0] < data.xpos[root_id, 0]:
+            hind.append(actuator)
+    return tuple(hind)
+
+
+def make_half_cheetah(disable_thighs: bool, **kwargs: Any) -> gym.Env:
+    """HalfCheetah-v4; with ``disable_thighs`` the back- and front-thigh actuators are disabled."""
+    env = HalfCheetahEnv(**kwargs)
+    if not disable_thighs:
+        return env
+    return DisabledActuators(env, actuators_by_name(env.model, HALF_CHEETAH_DISABLED))
+
+
+def make_ant(disable_hind_legs: bool, **kwargs: Any) -> gym.Env:
+    """Ant-v4; with ``disable_hind_legs`` the hip and ankle actuators of both hind legs are disabled."""
+    env = AntEnv(**kwargs)
+    if not disable_hind_legs:
+        return env
+    return DisabledActuators(env, hind_leg_actuators(env.model))

@@ -1,0 +1,155 @@
+"""OdirlPointMaze: the paper's toy task on gymnasium-robotics' PointMaze.
+
+The point starts in the top-left cell and must reach a fixed goal in the
+bottom-left cell. A horizontal obstacle grows from the left outer wall between
+them: one cell wide in the source, three in the target, so the gap the source
+expert uses is closed in the target and the way around lies further right.
+
+Both domains: fixed 300-step horizon with no early termination (AIRL is biased
+under variable horizons, imitation issues #279/#310), ground-truth reward
+``-||xy - goal||`` (the paper's), ``info["is_success"]`` within 0.45 of the goal,
+and a flat ``Box(4)`` observation ``(x, y, vx, vy)``. The goal is not observed,
+so it is fixed (no goal noise); the start gets uniform noise of +-0.1.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.wrappers import FilterObservation, FlattenObservation
+from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
+
+Cell = int | str
+MazeMap = list[list[Cell]]
+
+RESET, GOAL = "r", "g"
+#: Source: the obstacle is the single cell (2, 1); the gap next to it is (2, 2).
+SOURCE_MAP: MazeMap = [
+    [1, 1, 1, 1, 1, 1],
+    [1, RESET, 0, 0, 0, 1],
+    [1, 1, 0, 0, 0, 1],
+    [1, GOAL, 0, 0, 0, 1],
+    [1, 1, 1, 1, 1, 1],
+]
+#: Target: the obstacle covers (2, 1)-(2, 3); the only way down is (2, 4).
+TARGET_MAP: MazeMap = [
+    [1, 1, 1, 1, 1, 1],
+    [1, RESET, 0, 0, 0, 1],
+    [1, 1, 1, 1, 0, 1],
+    [1, GOAL, 0, 0, 0, 1],
+    [1, 1, 1, 1, 1, 1],
+]
+MAPS: dict[str, MazeMap] = {"source": SOURCE_MAP, "target": TARGET_MAP}
+#: Waypoint cells (row, col) of a path through the source gap, and of one around the target's obstacle.
+SOURCE_GAP_PATH: tuple[tuple[int, int], ...] = ((1, 2), (2, 2), (3, 2), (3, 1))
+TARGET_DETOUR_PATH: tuple[tuple[int, int], ...] = ((1, 4), (2, 4), (3, 4), (3, 1))
+
+SUCCESS_RADIUS = 0.45  # gymnasium-robotics' goal radius
+START_NOISE = 0.1  # uniform, per coordinate; gymnasium-robotics' default 0.25 makes the reward partly unobservable
+
+
+class OdirlPointMazeEnv(PointMazeEnv):
+    """PointMaze with a fixed goal, small start noise, reward ``-distance`` and ``info["is_success"]``.
+
+    Keeps gymnasium-robotics' Dict observation; :func:`make_point_maze` flattens it.
+
+    :param maze_map: the maze layout (1 wall, 0 free, ``"r"`` start, ``"g"`` goal).
+    :param start_noise: half-width of the uniform noise on the start position.
+    :param kwargs: passed to gymnasium-robotics' ``PointMazeEnv`` (e.g. ``render_mode``).
+    """
+
+    def __init__(self, maze_map: MazeMap, start_noise: float = START_NOISE, **kwargs: Any) -> None:
+        goal_cells = [(i, j) for i, row in enumerate(maze_map) for j, c in enumerate(row) if c == GOAL]
+        if len(goal_cells) != 1:
+            raise ValueError(f"maze_map must hold exactly one goal cell {GOAL!r}, found {len(goal_cells)}.")
+        super().__init__(maze_map=maze_map, continuing_task=True, reset_target=False, reward_type="dense", **kwargs)
+        # MazeEnv writes its MJCF to a temp file for every construction and never removes it;
+        # the model is loaded by now, so the file can go.
+        try:
+            os.remove(self.tmp_xml_file_path)
+        except OSError:
+            pass
+        # `position_noise_range` cannot go to the constructor (it is forwarded to MujocoEnv).
+        self.position_noise_range = start_noise
+        self._goal_xy = self.maze.cell_rowcol_to_xy(np.array(goal_cells[0])).astype(np.float64)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """Reset with the start cell noised and the goal exactly at its cell centre."""
+        obs, info = super().reset(seed=seed, options=options)
+        self.goal = self._goal_xy.copy()  # undo MazeEnv's goal noise: the goal is not observed
+        self.update_target_site_pos()
+        obs["desired_goal"] = self.goal.copy()
+        info["success"] = info["is_success"] = self._distance(obs["achieved_goal"]) <= SUCCESS_RADIUS
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[dict, float, bool, bool, dict]:
+        """Step the point; reward is minus the distance to the goal, and the task never terminates."""
+        obs, reward, terminated, truncated, info = super().step(action)
+        info["is_success"] = info["success"]
+        return obs, float(reward), terminated, truncated, info
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """The paper's ground-truth reward: ``-||achieved - desired||``."""
+        return -np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+
+    def _distance(self, xy: np.ndarray) -> float:
+        return float(np.linalg.norm(xy - self.goal))
+
+
+def make_point_maze(domain: Literal["source", "target"], **kwargs: Any) -> gym.Env:
+    """Build one member of the OdirlPointMaze pair with a flat ``Box(4)`` observation ``(x, y, vx, vy)``.
+
+    :param domain: ``"source"`` (one-cell obstacle) or ``"target"`` (three-cell obstacle).
+    :param kwargs: passed to :class:`OdirlPointMazeEnv`.
+    """
+    if domain not in MAPS:
+        raise ValueError(f"domain must be one of {list(MAPS)}, got {domain!r}.")
+    env = OdirlPointMazeEnv(maze_map=MAPS[domain], **kwargs)
+    return FlattenObservation(FilterObservation(env, ["observation"]))
+
+
+def cell_center(env: gym.Env, cell: Sequence[int]) -> np.ndarray:
+    """The (x, y) centre of maze cell ``(row, col)`` of ``env`` (any wrapping)."""
+    return env.unwrapped.maze.cell_rowcol_to_xy(np.array(cell)).astype(np.float64)
+
+
+class WaypointController:
+    """A scripted PD controller that visits cell centres in order; for tests and sanity checks.
+
+    :param env: an OdirlPointMaze env (any wrapping), used for the cell geometry.
+    :param path: waypoint cells ``(row, col)``; the last one is held.
+    :param kp: proportional gain on the position error.
+    :param kd: derivative gain on the velocity.
+    :param switch_radius: distance at which the next waypoint is taken.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        path: Sequence[tuple[int, int]],
+        kp: float = 10.0,
+        kd: float = 1.0,
+        switch_radius: float = 0.25,
+    ) -> None:
+        self.waypoints = [cell_center(env, c) for c in path]
+        self.kp, self.kd, self.switch_radius = kp, kd, switch_radius
+        self.index = 0
+
+    def reset(self) -> None:
+        """Start again from the first waypoint."""
+        self.index = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Action for flat observation ``(x, y, vx, vy)``."""
+        xy, vel = obs[:2], obs[2:4]
+        while (
+            self.index < len(self.waypoints) - 1
+            and np.linalg.norm(self.waypoints[self.index] - xy) < self.switch_radius
+        ):
+            self.index += 1
+        action = self.kp * (self.waypoints[self.index] - xy) - self.kd * vel
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
