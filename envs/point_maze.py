@@ -20,7 +20,6 @@ from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.wrappers import FilterObservation, FlattenObservation
 from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 
 Cell = int | str
@@ -52,10 +51,10 @@ SUCCESS_RADIUS = 0.45  # gymnasium-robotics' goal radius
 START_NOISE = 0.1  # uniform, per coordinate; gymnasium-robotics' default 0.25 makes the reward partly unobservable
 
 
-class OdirlPointMazeEnv(PointMazeEnv):
-    """PointMaze with a fixed goal, small start noise, reward ``-distance`` and ``info["is_success"]``.
+class _FixedGoalPointMaze(PointMazeEnv):
+    """gymnasium-robotics' PointMaze with a fixed goal, small start noise, reward ``-distance``.
 
-    Keeps gymnasium-robotics' Dict observation; :func:`make_point_maze` flattens it.
+    Still a goal-conditioned env with a Dict observation; :class:`OdirlPointMazeEnv` hides that.
 
     :param maze_map: the maze layout (1 wall, 0 free, ``"r"`` start, ``"g"`` goal).
     :param start_noise: half-width of the uniform noise on the start position.
@@ -100,16 +99,71 @@ class OdirlPointMazeEnv(PointMazeEnv):
         return float(np.linalg.norm(xy - self.goal))
 
 
-def make_point_maze(domain: Literal["source", "target"], **kwargs: Any) -> gym.Env:
-    """Build one member of the OdirlPointMaze pair with a flat ``Box(4)`` observation ``(x, y, vx, vy)``.
+class OdirlPointMazeEnv(gym.Env):
+    """A PointMaze member env with a flat ``Box(4)`` observation ``(x, y, vx, vy)``.
+
+    It holds a goal-conditioned gymnasium-robotics maze and exposes only its
+    ``"observation"`` entry. Composition rather than an observation wrapper, so
+    that ``env.unwrapped`` is this flat env and SB3's ``check_env`` does not take
+    it for a goal-conditioned (Dict) env.
+
+    :param maze_map: the maze layout (1 wall, 0 free, ``"r"`` start, ``"g"`` goal).
+    :param start_noise: half-width of the uniform noise on the start position.
+    :param render_mode: as gymnasium-robotics' PointMaze.
+    """
+
+    metadata = PointMazeEnv.metadata
+
+    def __init__(self, maze_map: MazeMap, start_noise: float = START_NOISE, render_mode: str | None = None) -> None:
+        self.maze_env = _FixedGoalPointMaze(maze_map, start_noise=start_noise, render_mode=render_mode)
+        self.observation_space = self.maze_env.observation_space["observation"]
+        self.action_space = self.maze_env.action_space
+        self.render_mode = render_mode
+
+    @property
+    def maze(self) -> Any:
+        """gymnasium-robotics' maze geometry (cell/xy conversions, map)."""
+        return self.maze_env.maze
+
+    @property
+    def goal(self) -> np.ndarray:
+        """The (x, y) goal."""
+        return self.maze_env.goal
+
+    @property
+    def point_env(self) -> Any:
+        """The MuJoCo point env (``set_state``, ``data``)."""
+        return self.maze_env.point_env
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Reset; the start is the ``"r"`` cell plus uniform noise."""
+        super().reset(seed=seed)
+        obs, info = self.maze_env.reset(seed=seed, options=options)
+        return obs["observation"], info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Step; reward ``-||xy - goal||``, ``info["is_success"]`` within 0.45 of the goal."""
+        obs, reward, terminated, truncated, info = self.maze_env.step(action)
+        return obs["observation"], reward, terminated, truncated, info
+
+    def render(self) -> Any:
+        """Render as gymnasium-robotics' PointMaze does."""
+        return self.maze_env.render()
+
+    def close(self) -> None:
+        """Close the simulator."""
+        self.maze_env.close()
+
+
+def make_point_maze(domain: Literal["source", "target"], **kwargs: Any) -> OdirlPointMazeEnv:
+    """Build one member of the OdirlPointMaze pair.
 
     :param domain: ``"source"`` (one-cell obstacle) or ``"target"`` (three-cell obstacle).
     :param kwargs: passed to :class:`OdirlPointMazeEnv`.
     """
     if domain not in MAPS:
         raise ValueError(f"domain must be one of {list(MAPS)}, got {domain!r}.")
-    env = OdirlPointMazeEnv(maze_map=MAPS[domain], **kwargs)
-    return FlattenObservation(FilterObservation(env, ["observation"]))
+    return OdirlPointMazeEnv(maze_map=MAPS[domain], **kwargs)
 
 
 def cell_center(env: gym.Env, cell: Sequence[int]) -> np.ndarray:

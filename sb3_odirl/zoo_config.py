@@ -1,0 +1,54 @@
+"""Read rl-zoo-style hyperparameter files from ``zoo_configs/`` (the one home of every hyperparameter)."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Any
+
+import torch as th
+import yaml
+
+#: The folder that holds ``<algo>.yml`` files, keyed by env id.
+CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "zoo_configs"
+
+# Keys whose string values rl_zoo3 evaluates as Python expressions (exp_manager.py).
+_EVALUATED_KEYS = ("policy_kwargs", "replay_buffer_kwargs")
+# Keys that describe the run rather than the algorithm's constructor.
+RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack")
+
+
+def config_path(algo: str) -> pathlib.Path:
+    """Path of the YAML file of ``algo`` (e.g. ``"sac"``)."""
+    return CONFIG_DIR / f"{algo}.yml"
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | pathlib.Path | None = None) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``env_id``, with rl-zoo's string expressions evaluated.
+
+    :param algo: algorithm name, the file's stem.
+    :param env_id: the key in the file.
+    :param path: another YAML file to read instead of ``zoo_configs/<algo>.yml``.
+    :raises FileNotFoundError: when the file does not exist.
+    :raises KeyError: naming the file and its keys when ``env_id`` has no entry.
+    """
+    path = pathlib.Path(path) if path is not None else config_path(algo)
+    if not path.is_file():
+        raise FileNotFoundError(f"No hyperparameter file {path}.")
+    with open(path) as f:
+        table = yaml.safe_load(f) or {}
+    if env_id not in table:
+        raise KeyError(f"{path} has no entry for {env_id!r}; its entries: {', '.join(table)}.")
+    params = dict(table[env_id])
+    for key in _EVALUATED_KEYS:
+        if isinstance(params.get(key), str):
+            # Same convention as rl_zoo3: these keys hold Python expressions such as
+            # "dict(net_arch=[256, 256], activation_fn=nn.Tanh)".
+            params[key] = eval(params[key], {"__builtins__": {}}, {"dict": dict, "nn": th.nn, "th": th})
+    return params
+
+
+def split_run_keys(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split hyperparameters into (run settings, constructor kwargs)."""
+    run = {k: params[k] for k in RUN_KEYS if k in params}
+    kwargs = {k: v for k, v in params.items() if k not in RUN_KEYS}
+    return run, kwargs

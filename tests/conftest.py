@@ -1,0 +1,55 @@
+"""Shared fixtures: env ids, env factories, and helpers that the tests build on."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import odirl_envs
+import pytest
+from odirl_envs.point_maze import WaypointController
+
+ALL_IDS = odirl_envs.env_ids()
+PAIR_NAMES = list(odirl_envs.PAIRS)
+LOCOMOTION_PAIRS = ["OdirlHalfCheetah", "OdirlAnt"]
+
+
+@pytest.fixture
+def make_env():
+    """``make_env(env_id, **kwargs)``: gym.make that closes every env it made at teardown."""
+    made: list[gym.Env] = []
+
+    def _make(env_id: str, **kwargs) -> gym.Env:
+        env = gym.make(env_id, **kwargs)
+        made.append(env)
+        return env
+
+    yield _make
+    for env in made:
+        env.close()
+
+
+def run_controller(env: gym.Env, controller: WaypointController, seed: int) -> dict:
+    """Run one full episode of a scripted maze controller; summarise what happened."""
+    obs, _ = env.reset(seed=seed)
+    controller.reset()
+    reached, ret, steps = False, 0.0, 0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = env.step(controller(obs))
+        reached |= bool(info["is_success"])
+        ret += reward
+        steps += 1
+    return {"reached": reached, "final_success": bool(info["is_success"]), "return": ret, "steps": steps,
+            "terminated": terminated, "final_xy": np.asarray(obs[:2])}  # fmt: skip
+
+
+def set_mujoco_state(env: gym.Env, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    """Put any member env (maze or locomotion) into the simulator state ``(qpos, qvel)``."""
+    sim = getattr(env.unwrapped, "point_env", env.unwrapped)
+    sim.set_state(qpos, qvel)
+
+
+def mujoco_state(env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
+    """``(qpos, qvel)`` copies of any member env's simulator state."""
+    sim = getattr(env.unwrapped, "point_env", env.unwrapped)
+    return sim.data.qpos.copy(), sim.data.qvel.copy()
