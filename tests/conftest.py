@@ -6,11 +6,15 @@ import gymnasium as gym
 import numpy as np
 import odirl_envs
 import pytest
+import torch as th
 from odirl_envs.point_maze import WaypointController
 
 ALL_IDS = odirl_envs.env_ids()
 PAIR_NAMES = list(odirl_envs.PAIRS)
 LOCOMOTION_PAIRS = ["OdirlHalfCheetah", "OdirlAnt"]
+
+# pytest-xdist runs one worker per core; more torch threads per worker only contend.
+th.set_num_threads(1)
 
 
 @pytest.fixture

@@ -1,0 +1,281 @@
+r"""The dynamics difference DD(s, a, s') and the two domain classifiers that estimate it.
+
+The paper's Eq. (DD final form), after DARC (Eysenbach et al., 2021):
+
+.. math::
+
+    DD(s, a, s') = \log p_{target}(s'|s,a) - \log p_{source}(s'|s,a)
+                 = [\log q(target|s,a,s') - \log q(source|s,a,s')]
+                 - [\log q(target|s,a)   - \log q(source|s,a)]
+
+``q_SA`` and ``q_SAS`` are trained by cross-entropy to tell source from target
+transitions, on equal-size minibatches from a source and a target replay buffer,
+with Gaussian noise on their inputs. As in DARC and the paper's code, the SAS
+classifier is residual: its logits are the SA logits plus a head on (s, a, s').
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim, preprocess_obs
+from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.utils import get_device
+
+SOURCE, TARGET = 0, 1  # class indices of the classifiers' two logits
+
+
+class SeededReplayBuffer(ReplayBuffer):
+    """SB3's ReplayBuffer whose minibatches come from its own generator.
+
+    SB3 samples from NumPy's global RNG, so two runs with the same seed would not
+    draw the same batches once anything else touched that RNG. Only ``sample``
+    differs (and it skips SB3's per-env index draw, as there is one env column).
+    """
+
+    def __init__(self, *args: Any, rng: np.random.Generator, **kwargs: Any) -> None:
+        super().__init__(*args, n_envs=1, optimize_memory_usage=False, handle_timeout_termination=False, **kwargs)
+        self.rng = rng
+
+    def add_batch(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
+        """Add N transitions (reward and done are not used by the classifiers and stored as 0)."""
+        zero, no_info = np.zeros(1, dtype=np.float32), [{}]
+        for o, a, n in zip(obs, actions, next_obs, strict=True):
+            self.add(o[None], n[None], np.asarray(a)[None], zero, zero, no_info)
+
+    def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
+        """A uniform minibatch drawn with this buffer's generator."""
+        upper = self.buffer_size if self.full else self.pos
+        idx = self.rng.integers(0, upper, size=batch_size)
+        data = (self.observations[idx, 0], self.actions[idx, 0], self.next_observations[idx, 0],
+                self.dones[idx], self.rewards[idx])  # fmt: skip
+        return ReplayBufferSamples(*map(self.to_torch, data))
+
+
+class DomainClassifiers(th.nn.Module):
+    """``q_SA(domain|s,a)`` and the residual ``q_SAS(domain|s,a,s')``, each with logits (source, target).
+
+    :param obs_dim: flattened (one-hot for Discrete) observation size.
+    :param act_dim: flattened (one-hot for Discrete) action size.
+    :param hidden_sizes: hidden layer widths of both MLPs.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int]) -> None:
+        super().__init__()
+        self.sa = th.nn.Sequential(*create_mlp(obs_dim + act_dim, 2, list(hidden_sizes)))
+        self.sas_head = th.nn.Sequential(*create_mlp(2 * obs_dim + act_dim, 2, list(hidden_sizes)))
+
+    def forward(self, obs: th.Tensor, act: th.Tensor, next_obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Return ``(sa_logits, sas_logits)``, each of shape (N, 2)."""
+        sa_logits = self.sa(th.cat([obs, act], dim=1))
+        sas_logits = sa_logits + self.sas_head(th.cat([obs, act, next_obs], dim=1))
+        return sa_logits, sas_logits
+
+
+def dd_from_logits(sa_logits: th.Tensor, sas_logits: th.Tensor) -> th.Tensor:
+    """The paper's Eq. (DD final form) from the classifiers' logits, in nats.
+
+    ``[log q(t|sas) - log q(s|sas)] - [log q(t|sa) - log q(s|sa)]``.
+    """
+    log_sas, log_sa = th.log_softmax(sas_logits, dim=1), th.log_softmax(sa_logits, dim=1)
+    return (log_sas[:, TARGET] - log_sas[:, SOURCE]) - (log_sa[:, TARGET] - log_sa[:, SOURCE])
+
+
+class DynamicsDifference:
+    """Estimates ``DD(s, a, s') = log p_target(s'|s,a) - log p_source(s'|s,a)`` from two domain classifiers.
+
+    Usable on its own: add source and target transitions, train, evaluate ``dd``.
+
+    :param observation_space: the (shared) observation space of both domains.
+    :param action_space: the (shared) action space of both domains.
+    :param hidden_sizes: hidden widths of both classifiers (the paper's code: 256x256).
+    :param learning_rate: Adam step size of the classifiers (DARC: 3e-4).
+    :param input_noise: std of the Gaussian noise added to the (preprocessed) inputs
+        (s, a, s') while training. DARC uses 1.0; on the analytic linear-Gaussian task of
+        ``tests/test_dynamics.py`` (s' noise std 0.5) 1.0 cut the correlation of DD with
+        the truth to 0.58, against 0.98 at 0.1, hence the default 0.1.
+    :param batch_size: transitions drawn from *each* buffer per update.
+    :param buffer_size: capacity of each of the two replay buffers.
+    :param dd_noise: std of input noise when evaluating ``dd``; 0 (no noise) by
+        default. The paper's code evaluates with noise 0.01.
+    :param device: torch device, ``"auto"`` as in SB3.
+    :param seed: seeds the networks' initialisation, the minibatch draws and the noise.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        hidden_sizes: Sequence[int] = (256, 256),
+        learning_rate: float = 3e-4,
+        input_noise: float = 0.1,
+        batch_size: int = 256,
+        buffer_size: int = 1_000_000,
+        dd_noise: float = 0.0,
+        device: th.device | str = "auto",
+        seed: int | None = None,
+    ) -> None:
+        for name, space in (("observation_space", observation_space), ("action_space", action_space)):
+            if not isinstance(space, (spaces.Box, spaces.Discrete)):
+                raise TypeError(f"DynamicsDifference supports Box and Discrete spaces; {name} is {space}.")
+        if input_noise < 0 or dd_noise < 0:
+            raise ValueError(f"Noise stds must be >= 0, got input_noise={input_noise}, dd_noise={dd_noise}.")
+        if batch_size < 1 or learning_rate <= 0:
+            raise ValueError(f"Need batch_size >= 1 and learning_rate > 0, got {batch_size} and {learning_rate}.")
+        self.observation_space, self.action_space = observation_space, action_space
+        self.hidden_sizes = tuple(int(h) for h in hidden_sizes)
+        self.learning_rate, self.input_noise, self.dd_noise = learning_rate, input_noise, dd_noise
+        self.batch_size, self.buffer_size = batch_size, buffer_size
+        self.device = get_device(device)
+        self.seed = seed
+        seeds = np.random.SeedSequence(seed).generate_state(4)
+        self._torch_gen = th.Generator(device=self.device).manual_seed(int(seeds[0]))
+        with th.random.fork_rng(devices=[]):  # seed the init without touching the global torch RNG
+            th.manual_seed(int(seeds[1]))
+            self.classifiers = DomainClassifiers(
+                get_flattened_obs_dim(observation_space), get_flattened_obs_dim(action_space), self.hidden_sizes
+            ).to(self.device)
+        self.optimizer = th.optim.Adam(self.classifiers.parameters(), lr=learning_rate)
+        buffer_args = (buffer_size, observation_space, action_space, self.device)
+        self.source_buffer = SeededReplayBuffer(*buffer_args, rng=np.random.default_rng(seeds[2]))
+        self.target_buffer = SeededReplayBuffer(*buffer_args, rng=np.random.default_rng(seeds[3]))
+        self.n_updates = 0
+        self.last_stats: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ data
+
+    @property
+    def n_source(self) -> int:
+        """Source transitions held."""
+        return self.source_buffer.size()
+
+    @property
+    def n_target(self) -> int:
+        """Target transitions held."""
+        return self.target_buffer.size()
+
+    def _check(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
+        obs, actions, next_obs = np.asarray(obs), np.asarray(actions), np.asarray(next_obs)
+        checks = (("obs", obs, self.observation_space), ("next_obs", next_obs, self.observation_space),
+                  ("actions", actions, self.action_space))  # fmt: skip
+        for name, arr, space in checks:
+            if arr.ndim != len(space.shape) + 1 or tuple(arr.shape[1:]) != tuple(space.shape):
+                expected = ", ".join(["N", *map(str, space.shape)])
+                raise ValueError(
+                    f"{name} must have shape ({expected}) for {space}; got {arr.shape}. "
+                    "Stack the transitions along the first axis."
+                )
+        if not len(obs) == len(actions) == len(next_obs):
+            raise ValueError(
+                f"obs, actions and next_obs differ in length: {len(obs)}, {len(actions)}, {len(next_obs)}."
+            )
+        return obs, actions, next_obs
+
+    def add_source(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
+        """Add N source transitions; arrays of shape (N, *space.shape)."""
+        self.source_buffer.add_batch(*self._check(obs, actions, next_obs))
+
+    def add_target(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
+        """Add N target transitions; arrays of shape (N, *space.shape)."""
+        self.target_buffer.add_batch(*self._check(obs, actions, next_obs))
+
+    # ------------------------------------------------------------------ model
+
+    def _inputs(self, obs: th.Tensor, actions: th.Tensor, next_obs: th.Tensor) -> tuple[th.Tensor, ...]:
+        """Preprocess (one-hot Discrete, flatten Box) the way SB3 policies do."""
+        n = obs.shape[0]
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = actions.reshape(n)
+        if isinstance(self.observation_space, spaces.Discrete):
+            obs, next_obs = obs.reshape(n), next_obs.reshape(n)
+        obs = preprocess_obs(obs, self.observation_space).reshape(n, -1)
+        next_obs = preprocess_obs(next_obs, self.observation_space).reshape(n, -1)
+        actions = preprocess_obs(actions, self.action_space).reshape(n, -1)
+        return obs, actions, next_obs
+
+    def _noisy(self, tensors: tuple[th.Tensor, ...], std: float) -> tuple[th.Tensor, ...]:
+        if std == 0:
+            return tensors
+        return tuple(t + std * th.randn(t.shape, generator=self._torch_gen, device=t.device) for t in tensors)
+
+    def train(self, n_updates: int = 1) -> dict[str, float]:
+        """Run ``n_updates`` Adam steps on ``loss_SA + loss_SAS``; return the last losses and accuracies.
+
+        Each step draws ``batch_size`` transitions from each buffer (label source / target)
+        and adds ``input_noise`` Gaussian noise to the inputs.
+        """
+        if self.n_source == 0 or self.n_target == 0:
+            raise RuntimeError(
+                f"Both buffers need transitions before training (source: {self.n_source}, target: "
+                f"{self.n_target}); call add_source(...) and add_target(...) first."
+            )
+        labels = th.cat([th.full((self.batch_size,), SOURCE), th.full((self.batch_size,), TARGET)]).to(self.device)
+        self.classifiers.train()
+        for _ in range(n_updates):
+            src, tgt = self.source_buffer.sample(self.batch_size), self.target_buffer.sample(self.batch_size)
+            inputs = self._inputs(
+                th.cat([src.observations, tgt.observations]),
+                th.cat([src.actions, tgt.actions]),
+                th.cat([src.next_observations, tgt.next_observations]),
+            )
+            sa_logits, sas_logits = self.classifiers(*self._noisy(inputs, self.input_noise))
+            sa_loss = th.nn.functional.cross_entropy(sa_logits, labels)
+            sas_loss = th.nn.functional.cross_entropy(sas_logits, labels)
+            self.optimizer.zero_grad()
+            (sa_loss + sas_loss).backward()
+            self.optimizer.step()
+            self.n_updates += 1
+        self.last_stats = {
+            "sa_loss": sa_loss.item(),
+            "sas_loss": sas_loss.item(),
+            "sa_accuracy": (sa_logits.argmax(1) == labels).float().mean().item(),
+            "sas_accuracy": (sas_logits.argmax(1) == labels).float().mean().item(),
+        }
+        return dict(self.last_stats)
+
+    def dd_tensor(self, obs: th.Tensor, actions: th.Tensor, next_obs: th.Tensor) -> th.Tensor:
+        """DD on torch tensors (already on the device), without gradient; shape (N,)."""
+        if self.n_updates == 0:
+            raise RuntimeError("The domain classifiers are untrained; call train(n_updates) before dd(...).")
+        self.classifiers.eval()
+        with th.no_grad():
+            inputs = self._noisy(self._inputs(obs, actions, next_obs), self.dd_noise)
+            return dd_from_logits(*self.classifiers(*inputs))
+
+    def dd(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """``DD(s, a, s')`` in nats for N transitions; arrays of shape (N, *space.shape); returns shape (N,)."""
+        obs, actions, next_obs = self._check(obs, actions, next_obs)
+        to_torch = self.source_buffer.to_torch  # dtypes are settled by SB3's preprocess_obs
+        return self.dd_tensor(to_torch(obs), to_torch(actions), to_torch(next_obs)).cpu().numpy().astype(np.float64)
+
+    # ------------------------------------------------------------------ persistence
+
+    def state_dict(self) -> dict[str, Any]:
+        """Classifier and optimizer state and the update count (buffers are not included)."""
+        return {
+            "classifiers": self.classifiers.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "n_updates": self.n_updates,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        self.classifiers.load_state_dict(state["classifiers"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.n_updates = int(state["n_updates"])
+
+    def save(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """Save the classifiers (not the buffers) with ``torch.save``."""
+        th.save(self.state_dict(), path)
+
+    def load(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """Load classifiers saved by :meth:`save` into this (identically configured) estimator."""
+        self.load_state_dict(th.load(path, map_location=self.device, weights_only=True))

@@ -1,0 +1,154 @@
+"""The DD estimator against analytic ground truth, and its contract."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+
+from sb3_odirl.dynamics import DynamicsDifference, dd_from_logits
+
+BOX2 = spaces.Box(-np.inf, np.inf, (2,))
+ACT2 = spaces.Box(-1.0, 1.0, (2,))
+SIGMA = 0.5  # std of the transition noise
+B_SOURCE = np.eye(2)
+B_TARGET = np.array([[0.5, 0.0], [0.0, 1.5]])
+
+
+def linear_gaussian(B: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """s ~ N(0, I), a ~ U[-1, 1]^2, s' = s + B a + SIGMA * eps: same (s, a) law in both domains."""
+    s = rng.normal(size=(n, 2))
+    a = rng.uniform(-1, 1, size=(n, 2))
+    return s, a, s + a @ B.T + SIGMA * rng.normal(size=(n, 2))
+
+
+def analytic_dd(s: np.ndarray, a: np.ndarray, s2: np.ndarray) -> np.ndarray:
+    def log_p(B):
+        return -0.5 * np.sum((s2 - s - a @ B.T) ** 2, axis=1) / SIGMA**2
+
+    return log_p(B_TARGET) - log_p(B_SOURCE)
+
+
+def trained_estimator(b_target: np.ndarray, seed: int = 0, n_updates: int = 500) -> DynamicsDifference:
+    rng = np.random.default_rng(100 + seed)
+    est = DynamicsDifference(BOX2, ACT2, seed=seed)  # default architecture and noise
+    est.add_source(*linear_gaussian(B_SOURCE, 20_000, rng))
+    est.add_target(*linear_gaussian(b_target, 20_000, rng))
+    est.train(n_updates)
+    return est
+
+
+def held_out(b_target: np.ndarray, n: int = 2000) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(7)
+    parts = zip(linear_gaussian(B_SOURCE, n, rng), linear_gaussian(b_target, n, rng), strict=True)
+    return tuple(np.concatenate(p) for p in parts)
+
+
+def test_dd_matches_the_analytic_log_density_ratio():
+    est = trained_estimator(B_TARGET)
+    s, a, s2 = held_out(B_TARGET)
+    truth, estimate = analytic_dd(s, a, s2), est.dd(s, a, s2)
+    assert estimate.shape == (len(s),) and estimate.dtype == np.float64
+    assert np.corrcoef(truth, estimate)[0, 1] >= 0.9
+    assert abs(np.mean(estimate - truth)) < 0.1 * truth.std()
+    # The SA classifier cannot tell the domains apart: (s, a) has the same law in both.
+    assert est.last_stats["sa_accuracy"] < 0.6
+    assert est.last_stats["sas_accuracy"] > 0.6
+
+
+def test_dd_is_near_zero_for_identical_domains():
+    est = trained_estimator(B_SOURCE)
+    s, a, s2 = held_out(B_SOURCE)
+    estimate = est.dd(s, a, s2)
+    assert abs(estimate.mean()) < 0.05
+    assert estimate.std() < 0.2  # against an analytic std of about 0.9 for the shifted pair
+
+
+def test_dd_on_discrete_spaces_matches_the_transition_tables():
+    n_states, n_actions = 4, 3
+    rng = np.random.default_rng(0)
+    p_source = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
+    p_target = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
+
+    def sample(p, n):
+        s = rng.integers(n_states, size=n)
+        a = rng.integers(n_actions, size=n)
+        s2 = (rng.random((n, 1)) > np.cumsum(p[s, a], axis=1)).sum(axis=1)  # inverse-CDF draw per row
+        return s, a, s2
+
+    est = DynamicsDifference(spaces.Discrete(n_states), spaces.Discrete(n_actions), seed=0)
+    est.add_source(*sample(p_source, 6000))
+    est.add_target(*sample(p_target, 6000))
+    est.train(600)
+    s, a, s2 = (g.ravel() for g in np.meshgrid(range(n_states), range(n_actions), range(n_states), indexing="ij"))
+    truth = np.log(p_target[s, a, s2]) - np.log(p_source[s, a, s2])
+    # Weight by how often each triple occurs, as the classifiers see them.
+    weight = p_source[s, a, s2] + p_target[s, a, s2]
+    estimate = est.dd(s, a, s2)
+    mean_t = np.average(truth, weights=weight)
+    mean_e = np.average(estimate, weights=weight)
+    cov = np.average((truth - mean_t) * (estimate - mean_e), weights=weight)
+    corr = cov / np.sqrt(
+        np.average((truth - mean_t) ** 2, weights=weight) * np.average((estimate - mean_e) ** 2, weights=weight)
+    )
+    assert corr >= 0.9
+
+
+def test_dd_from_logits_is_the_residual_heads_log_odds():
+    """In the residual form, DD is the SAS head's log-odds: the SA logits cancel exactly."""
+    g = th.Generator().manual_seed(0)
+    sa, head = th.randn(50, 2, generator=g), th.randn(50, 2, generator=g)
+    dd = dd_from_logits(sa, sa + head)
+    th.testing.assert_close(dd, head[:, 1] - head[:, 0])
+    # And by the paper's Eq.: [log q(t|sas) - log q(s|sas)] - [log q(t|sa) - log q(s|sa)].
+    q_sas, q_sa = th.softmax(sa + head, 1), th.softmax(sa, 1)
+    expected = (q_sas[:, 1].log() - q_sas[:, 0].log()) - (q_sa[:, 1].log() - q_sa[:, 0].log())
+    th.testing.assert_close(dd, expected)
+
+
+def test_same_seed_same_estimate_and_global_rngs_untouched():
+    np_state, th_state = np.random.get_state()[1].copy(), th.random.get_rng_state().clone()  # noqa: NPY002 (the legacy global RNG is the point)
+    s, a, s2 = held_out(B_TARGET, n=100)
+    first = trained_estimator(B_TARGET, seed=3, n_updates=20).dd(s, a, s2)
+    np.testing.assert_array_equal(first, trained_estimator(B_TARGET, seed=3, n_updates=20).dd(s, a, s2))
+    assert not np.array_equal(first, trained_estimator(B_TARGET, seed=4, n_updates=20).dd(s, a, s2))
+    np.testing.assert_array_equal(np.random.get_state()[1], np_state)  # noqa: NPY002
+    assert th.equal(th.random.get_rng_state(), th_state)
+
+
+def test_save_load_round_trip_gives_the_same_dd():
+    est = trained_estimator(B_TARGET, n_updates=20)
+    buffer = io.BytesIO()
+    est.save(buffer)
+    buffer.seek(0)
+    fresh = DynamicsDifference(BOX2, ACT2, seed=99)
+    fresh.load(buffer)
+    s, a, s2 = held_out(B_TARGET, n=100)
+    np.testing.assert_array_equal(est.dd(s, a, s2), fresh.dd(s, a, s2))
+    assert fresh.n_updates == est.n_updates == 20
+
+
+def test_bad_input_raises_clear_errors():
+    est = DynamicsDifference(BOX2, ACT2, hidden_sizes=(8,), seed=0)
+    s, a, s2 = held_out(B_TARGET, n=10)
+    with pytest.raises(RuntimeError, match="add_source"):
+        est.train(1)
+    with pytest.raises(ValueError, match=r"obs must have shape \(N, 2\).*got \(10, 3\)"):
+        est.add_source(np.zeros((10, 3)), a, s2)
+    with pytest.raises(ValueError, match=r"actions must have shape \(N, 2\)"):
+        est.add_target(s, a[:, :1], s2)
+    with pytest.raises(ValueError, match="differ in length"):
+        est.add_target(s, a[:5], s2)
+    est.add_source(s, a, s2)
+    est.add_target(s, a, s2)
+    with pytest.raises(RuntimeError, match="untrained"):
+        est.dd(s, a, s2)
+    with pytest.raises(ValueError, match=r"next_obs must have shape"):
+        est.dd(s, a, s2[0])
+    with pytest.raises(TypeError, match="Box and Discrete"):
+        DynamicsDifference(spaces.MultiBinary(3), ACT2)
+    with pytest.raises(ValueError, match="input_noise"):
+        DynamicsDifference(BOX2, ACT2, input_noise=-1)
