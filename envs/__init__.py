@@ -5,6 +5,18 @@ other import: the ids are registered through the ``gymnasium.envs`` entry point.
 Kept import-light on purpose (see :mod:`odirl_envs.pairs`).
 """
 
+from odirl_envs.bundled import BundledDataError, load_demonstrations, load_expert, load_stats
 from odirl_envs.pairs import PAIRS, EnvPair, UnknownPairError, env_ids, pair_of, register_envs
 
-__all__ = ["PAIRS", "EnvPair", "UnknownPairError", "env_ids", "pair_of", "register_envs"]
+__all__ = [
+    "PAIRS",
+    "BundledDataError",
+    "EnvPair",
+    "UnknownPairError",
+    "env_ids",
+    "load_demonstrations",
+    "load_expert",
+    "load_stats",
+    "pair_of",
+    "register_envs",
+]

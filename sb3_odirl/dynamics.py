@@ -55,8 +55,13 @@ class SeededReplayBuffer(ReplayBuffer):
         """A uniform minibatch drawn with this buffer's generator."""
         upper = self.buffer_size if self.full else self.pos
         idx = self.rng.integers(0, upper, size=batch_size)
-        data = (self.observations[idx, 0], self.actions[idx, 0], self.next_observations[idx, 0],
-                self.dones[idx], self.rewards[idx])  # fmt: skip
+        data = (
+            self.observations[idx, 0],
+            self.actions[idx, 0],
+            self.next_observations[idx, 0],
+            self.dones[idx],
+            self.rewards[idx],
+        )
         return ReplayBufferSamples(*map(self.to_torch, data))
 
 
@@ -164,8 +169,11 @@ class DynamicsDifference:
 
     def _check(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
         obs, actions, next_obs = np.asarray(obs), np.asarray(actions), np.asarray(next_obs)
-        checks = (("obs", obs, self.observation_space), ("next_obs", next_obs, self.observation_space),
-                  ("actions", actions, self.action_space))  # fmt: skip
+        checks = (
+            ("obs", obs, self.observation_space),
+            ("next_obs", next_obs, self.observation_space),
+            ("actions", actions, self.action_space),
+        )
         for name, arr, space in checks:
             if arr.ndim != len(space.shape) + 1 or tuple(arr.shape[1:]) != tuple(space.shape):
                 expected = ", ".join(["N", *map(str, space.shape)])

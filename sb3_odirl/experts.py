@@ -20,16 +20,19 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import odirl_envs
 import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
 
+import odirl_envs
+from sb3_odirl import demos
 from sb3_odirl.zoo_config import load_hyperparams, split_run_keys
 
 DEFAULT_LOG_FOLDER = pathlib.Path("runs/experts")
+#: Demonstration episodes bundled per pair (within the repo's 30 MB budget for all bundles).
+DEMO_EPISODES = {"OdirlPointMaze": 50, "OdirlHalfCheetah": 25, "OdirlAnt": 25}
 _CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
 
@@ -110,8 +113,14 @@ def train_expert(
     eval_env.reset(seed=seed + 10_000)
     resume = latest_checkpoint(folder)
     if resume is None:
-        model = SAC(run.get("policy", "MlpPolicy"), env, seed=seed, verbose=verbose,
-                    tensorboard_log=str(folder / "tb"), **kwargs)  # fmt: skip
+        model = SAC(
+            run.get("policy", "MlpPolicy"),
+            env,
+            seed=seed,
+            verbose=verbose,
+            tensorboard_log=str(folder / "tb"),
+            **kwargs,
+        )
         done = 0
     else:
         path, done = resume
@@ -151,8 +160,27 @@ def train_expert(
     return folder
 
 
+def training_facts(folder: pathlib.Path, model_file: pathlib.Path) -> dict[str, Any]:
+    """What a bundle records about the run an expert came from."""
+    facts: dict[str, Any] = {"run": str(folder), "model": model_file.name}
+    log = folder / "train_log.jsonl"
+    if log.is_file():
+        entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        facts["train_wall_s"] = round(sum(e["wall_s"] for e in entries), 1)
+        facts["trained_steps"] = max(e["to_steps"] for e in entries)
+    evals = folder / "evaluations.npz"
+    if evals.is_file():
+        data = np.load(evals)
+        means = data["results"].mean(axis=1)
+        best = int(np.argmax(means))
+        facts["selected_at_steps"] = int(data["timesteps"][best])
+        facts["selection_eval_return"] = float(means[best])
+        facts["selection_eval_episodes"] = int(data["results"].shape[1])
+    return facts
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Command line: ``python -m sb3_odirl.experts train PAIR``."""
+    """Command line: ``python -m sb3_odirl.experts {train,bundle,evaluate} PAIR``."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.experts", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("train", help="train or resume a SAC expert in the source domain of PAIR")
@@ -165,6 +193,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--save-freq", type=int, default=20_000)
     p.add_argument("--conf-file", default=None)
     p.add_argument("-P", "--progress", action="store_true")
+    b = sub.add_parser("bundle", help="write PAIR's bundled expert, demonstrations and stats from a trained run")
+    b.add_argument("pair")
+    b.add_argument("--seed", type=int, default=0, help="seed of the training run to take the expert from")
+    b.add_argument("--log-folder", default=str(DEFAULT_LOG_FOLDER))
+    b.add_argument("--model", default="best_model.zip", help="file in the run folder (best_model.zip: best evaluation)")
+    b.add_argument("--episodes", type=int, default=None, help=f"demonstration episodes (default {DEMO_EPISODES})")
+    b.add_argument("--rollout-seed", type=int, default=1000)
+    e = sub.add_parser("evaluate", help="print the bundled experts' source and target figures")
+    e.add_argument("pairs", nargs="*", help="default: every pair with a bundle")
+    e.add_argument("--fresh", type=int, default=0, help="also re-run the bundled expert for this many episodes")
     args = parser.parse_args(argv)
     if args.command == "train":
         folder = train_expert(
@@ -179,6 +217,34 @@ def main(argv: list[str] | None = None) -> None:
             config=args.conf_file,
         )
         print(folder)
+    elif args.command == "bundle":
+        pair = odirl_envs.pair_of(args.pair)
+        folder = run_dir(pair.name, args.seed, args.log_folder)
+        model_file = folder / args.model
+        if not model_file.is_file():
+            parser.error(f"{model_file} does not exist; train first: python -m sb3_odirl.experts train {pair.name}")
+        episodes = args.episodes or DEMO_EPISODES[pair.name]
+        stats = demos.bundle(
+            pair.name, model_file, episodes, args.rollout_seed, expert_info=training_facts(folder, model_file)
+        )
+        print(demos.format_stats([stats]))
+    elif args.command == "evaluate":
+        names = [odirl_envs.pair_of(p).name for p in args.pairs] or [
+            p for p in odirl_envs.PAIRS if (odirl_envs.bundled.data_dir(p) / odirl_envs.bundled.STATS_FILE).is_file()
+        ]
+        if not names:
+            parser.error("no pair has a bundle yet; run `python -m sb3_odirl.experts bundle PAIR`")
+        print("Bundled (from stats.json):")
+        print(demos.format_stats([odirl_envs.load_stats(n) for n in names]))
+        if args.fresh:
+            fresh = []
+            for n in names:
+                expert, pair = odirl_envs.load_expert(n), odirl_envs.PAIRS[n]
+                source = demos.run_expert(expert, pair.source_id, args.fresh, seed=0)
+                target = demos.run_expert(expert, pair.target_id, args.fresh, seed=0)
+                fresh.append({"pair": n, "source": source.stats(), "target": target.stats()})
+            print(f"\nFresh evaluation ({args.fresh} episodes each, rollout seed 0):")
+            print(demos.format_stats(fresh))
 
 
 if __name__ == "__main__":

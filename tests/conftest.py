@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-import odirl_envs
 import pytest
 import torch as th
+
+import odirl_envs
 from odirl_envs.point_maze import WaypointController
 
 ALL_IDS = odirl_envs.env_ids()
@@ -43,8 +44,14 @@ def run_controller(env: gym.Env, controller: WaypointController, seed: int) -> d
         reached |= bool(info["is_success"])
         ret += reward
         steps += 1
-    return {"reached": reached, "final_success": bool(info["is_success"]), "return": ret, "steps": steps,
-            "terminated": terminated, "final_xy": np.asarray(obs[:2])}  # fmt: skip
+    return {
+        "reached": reached,
+        "final_success": bool(info["is_success"]),
+        "return": ret,
+        "steps": steps,
+        "terminated": terminated,
+        "final_xy": np.asarray(obs[:2]),
+    }
 
 
 def set_mujoco_state(env: gym.Env, qpos: np.ndarray, qvel: np.ndarray) -> None:

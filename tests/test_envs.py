@@ -10,13 +10,14 @@ import tempfile
 import gymnasium as gym
 import mujoco
 import numpy as np
-import odirl_envs
 import pytest
 from conftest import ALL_IDS, LOCOMOTION_PAIRS, PAIR_NAMES, mujoco_state, run_controller, set_mujoco_state
 from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import odirl_envs
 from odirl_envs.locomotion import DisabledActuators, hind_leg_actuators
 from odirl_envs.point_maze import SOURCE_GAP_PATH, TARGET_DETOUR_PATH, WaypointController, cell_center
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -86,7 +87,9 @@ def test_disabled_actuators_are_derived_from_the_model(make_env):
     assert _disabled(cheetah) == (0, 3)
     model = cheetah.unwrapped.model
     assert [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in _disabled(cheetah)] == [
-        "bthigh", "fthigh"]  # fmt: skip
+        "bthigh",
+        "fthigh",
+    ]
     ant = make_env("OdirlAnt-target-v0")
     assert _disabled(ant) == (4, 5, 6, 7)  # the indices the paper's code disables
     # Independently of the helper: the hip joints of those actuators lie behind the torso.

@@ -1,0 +1,232 @@
+"""Expert rollouts: demonstrations in the source, the expert-in-target reference, and their stats.
+
+Rollouts use imitation's own machinery (``rollout.rollout`` over a VecEnv whose
+envs carry ``RolloutInfoWrapper``), so observations are the raw env observations
+and the saved format is imitation's (``imitation.data.serialize``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import hashlib
+import importlib.metadata
+import json
+import os
+import pathlib
+import platform
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from imitation.data import rollout, serialize
+from imitation.data.types import TrajectoryWithRew
+from imitation.data.wrappers import RolloutInfoWrapper
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
+
+import odirl_envs
+from odirl_envs.bundled import DEMONSTRATIONS_DIR, EXPERT_FILE, STATS_FILE, data_dir
+
+#: Packages whose versions go into every stats file.
+PROVENANCE_PACKAGES = (
+    "sb3-odirl",
+    "stable-baselines3",
+    "imitation",
+    "gymnasium",
+    "gymnasium-robotics",
+    "mujoco",
+    "torch",
+    "numpy",
+)
+
+
+@dataclasses.dataclass
+class Episodes:
+    """Expert episodes in one domain and what happened in them.
+
+    :param env_id: the domain they were run in.
+    :param trajectories: imitation trajectories (raw observations), ``infos`` dropped.
+    :param reached: per episode, whether ``info["is_success"]`` was true at any step (None if undefined).
+    :param final_success: per episode, ``info["is_success"]`` at the last step (None if undefined).
+    :param seed: the VecEnv seed they were run with.
+    """
+
+    env_id: str
+    trajectories: list[TrajectoryWithRew]
+    reached: list[bool] | None
+    final_success: list[bool] | None
+    seed: int
+
+    def stats(self) -> dict[str, Any]:
+        """Episodes, transitions, return mean/std/min/max, success rates where defined."""
+        returns = np.array([float(np.sum(t.rews)) for t in self.trajectories])
+        out: dict[str, Any] = {
+            "env_id": self.env_id,
+            "episodes": len(self.trajectories),
+            "transitions": int(sum(len(t.acts) for t in self.trajectories)),
+            "return_mean": float(returns.mean()),
+            "return_std": float(returns.std()),
+            "return_min": float(returns.min()),
+            "return_max": float(returns.max()),
+            "seed": self.seed,
+        }
+        if self.final_success is not None:
+            out["success_rate"] = float(np.mean(self.final_success))  # at the final step
+            out["reached_rate"] = float(np.mean(self.reached))  # at any step
+        return out
+
+
+def run_expert(expert: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, deterministic: bool = True) -> Episodes:
+    """Roll out ``expert`` for exactly ``n_episodes`` episodes in ``env_id`` (raw observations)."""
+    venv = make_vec_env(env_id, n_envs=1, seed=seed, wrapper_class=RolloutInfoWrapper)
+    try:
+        trajectories = rollout.rollout(
+            expert,
+            venv,
+            rollout.make_min_episodes(n_episodes),
+            rng=np.random.default_rng(seed),
+            unwrap=True,
+            exclude_infos=False,
+            verbose=False,
+            deterministic_policy=deterministic,
+        )
+    finally:
+        venv.close()
+    trajectories = list(trajectories)[:n_episodes]  # one env: episodes come in order, no length bias
+    has_success = all("is_success" in info for info in trajectories[0].infos)
+    reached = [any(i["is_success"] for i in t.infos) for t in trajectories] if has_success else None
+    final = [bool(t.infos[-1]["is_success"]) for t in trajectories] if has_success else None
+    trajectories = [dataclasses.replace(t, infos=None) for t in trajectories]  # they hold a copy of every episode
+    return Episodes(env_id, trajectories, reached, final, seed)
+
+
+def sha256(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def provenance(started: float) -> dict[str, Any]:
+    """Command, commit, machine, package versions and wall time of this process's work."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, check=True
+            ).stdout.strip()
+        )
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = "unknown", None
+    versions = {}
+    for name in PROVENANCE_PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "command": " ".join(shlex.quote(a) for a in [os.path.basename(sys.executable), *sys.orig_argv[1:]]),
+        "commit": commit,
+        "uncommitted_changes": dirty,
+        "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores, {platform.platform()}",
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "packages": versions,
+        "wall_s": round(time.time() - started, 1),
+    }
+
+
+def bundle(
+    pair_name: str,
+    expert_path: str | os.PathLike,
+    n_episodes: int,
+    seed: int = 1000,
+    out_dir: str | os.PathLike | None = None,
+    expert_info: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Write a pair's bundled expert, demonstrations and stats; return the stats.
+
+    Demonstrations are ``n_episodes`` deterministic expert episodes in the source;
+    the expert-in-target reference is the same expert over the same number of
+    episodes (same seed) in the target.
+
+    :param pair_name: a registered pair.
+    :param expert_path: the SB3 model zip to bundle (e.g. a run's ``best_model.zip``).
+    :param n_episodes: demonstration (and target evaluation) episodes.
+    :param seed: VecEnv seed of both rollouts.
+    :param out_dir: where to write; default the pair's package data folder.
+    :param expert_info: extra facts about the expert (training run, steps, wall time).
+    """
+    from stable_baselines3 import SAC
+
+    started = time.time()
+    pair = odirl_envs.pair_of(pair_name)
+    out = pathlib.Path(out_dir) if out_dir is not None else data_dir(pair.name)
+    out.mkdir(parents=True, exist_ok=True)
+    expert = SAC.load(expert_path, device="cpu")
+    source = run_expert(expert, pair.source_id, n_episodes, seed)
+    target = run_expert(expert, pair.target_id, n_episodes, seed)
+
+    # Write to temporary names first, then move: a failure never leaves half a bundle.
+    demos_tmp, expert_tmp = out / (DEMONSTRATIONS_DIR + ".tmp"), out / (EXPERT_FILE + ".tmp")
+    shutil.rmtree(demos_tmp, ignore_errors=True)
+    serialize.save(demos_tmp, source.trajectories)
+    shutil.copyfile(expert_path, expert_tmp)
+    shutil.rmtree(out / DEMONSTRATIONS_DIR, ignore_errors=True)
+    demos_tmp.rename(out / DEMONSTRATIONS_DIR)
+    expert_tmp.replace(out / EXPERT_FILE)
+    stats = {
+        "pair": pair.name,
+        "source": source.stats(),
+        "target": target.stats(),
+        "demonstrations": {
+            "path": DEMONSTRATIONS_DIR,
+            "episodes": n_episodes,
+            "transitions": source.stats()["transitions"],
+            "deterministic_expert": True,
+            "observations": "raw (no normalization)",
+        },
+        "expert": {
+            "file": EXPERT_FILE,
+            "sha256": sha256(out / EXPERT_FILE),
+            "algo": "SAC",
+            "source_file": str(expert_path),
+            **(expert_info or {}),
+        },
+        "provenance": provenance(started),
+    }
+    with open(out / STATS_FILE, "w") as f:
+        json.dump(stats, f, indent=2)
+        f.write("\n")
+    return stats
+
+
+def format_stats(stats_by_pair: Sequence[dict[str, Any]]) -> str:
+    """A table of expert returns (and success) in source and target, one row per pair."""
+    header = [
+        "pair",
+        "episodes",
+        "source return",
+        "target return",
+        "source success (final / any step)",
+        "target success (final / any step)",
+    ]
+    rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for stats in stats_by_pair:
+        s, t = stats["source"], stats["target"]
+
+        def success(d: dict[str, Any]) -> str:
+            return f"{d['success_rate']:.2f} / {d['reached_rate']:.2f}" if "success_rate" in d else "n/a"
+
+        rows.append(
+            f"| {stats['pair']} | {s['episodes']} | {s['return_mean']:.1f} ± {s['return_std']:.1f} "
+            f"| {t['return_mean']:.1f} ± {t['return_std']:.1f} | {success(s)} | {success(t)} |"
+        )
+    return "\n".join(rows)

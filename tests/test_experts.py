@@ -1,0 +1,180 @@
+"""Experts and demonstrations: resumable training, bundling, loading, and errors on damaged data."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+from conftest import PAIR_NAMES
+
+import odirl_envs
+from odirl_envs import bundled
+from sb3_odirl import demos
+from sb3_odirl.experts import latest_checkpoint, main, train_expert, training_facts
+
+TINY_SAC = {
+    "policy": "MlpPolicy",
+    "learning_starts": 100,
+    "batch_size": 32,
+    "buffer_size": 2000,
+    "policy_kwargs": "dict(net_arch=[16, 16])",
+}
+
+
+@pytest.fixture
+def tiny_config(tmp_path):
+    path = tmp_path / "sac.yml"
+    path.write_text(yaml.safe_dump({"OdirlPointMaze-source-v0": {"n_timesteps": 600, **TINY_SAC}}))
+    return path
+
+
+@pytest.fixture
+def tmp_data_root(tmp_path, monkeypatch):
+    """Point the bundled-data loaders at an empty folder."""
+    root = tmp_path / "data"
+    monkeypatch.setattr(bundled, "DATA_ROOT", root)
+    return root
+
+
+def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root):
+    logs = tmp_path / "runs"
+    kwargs = dict(log_folder=logs, eval_freq=300, n_eval_episodes=1, save_freq=300, verbose=0, config=tiny_config)
+    folder = train_expert("OdirlPointMaze", seed=1, **kwargs)
+    assert latest_checkpoint(folder)[1] == 600
+    evaluations = np.load(folder / "evaluations.npz")["timesteps"].tolist()
+    assert evaluations == [300, 600]
+    # Resume to a larger budget: it continues from 600 steps with the replay buffer, not from 0.
+    train_expert("OdirlPointMaze", seed=1, total_timesteps=900, **kwargs)
+    assert latest_checkpoint(folder)[1] == 900
+    assert np.load(folder / "evaluations.npz")["timesteps"].tolist() == [300, 600, 900]
+    log = [json.loads(line) for line in (folder / "train_log.jsonl").read_text().splitlines()]
+    assert [(e["from_steps"], e["to_steps"]) for e in log] == [(0, 600), (600, 900)]
+    # Already done: a no-op.
+    train_expert("OdirlPointMaze", seed=1, total_timesteps=900, **kwargs)
+    assert len((folder / "train_log.jsonl").read_text().splitlines()) == 2
+
+    facts = training_facts(folder, folder / "best_model.zip")
+    assert facts["trained_steps"] == 900 and facts["selected_at_steps"] in (300, 600, 900)
+    stats = demos.bundle("OdirlPointMaze", folder / "best_model.zip", n_episodes=2, expert_info=facts)
+    trajectories = odirl_envs.load_demonstrations("OdirlPointMaze")
+    assert len(trajectories) == 2 and all(len(t.acts) == 300 for t in trajectories)
+    assert stats["demonstrations"]["transitions"] == 600
+    assert stats["source"]["episodes"] == stats["target"]["episodes"] == 2
+    assert 0 <= stats["source"]["success_rate"] <= stats["source"]["reached_rate"] <= 1
+    assert stats["expert"]["sha256"] == demos.sha256(tmp_data_root / "OdirlPointMaze" / "expert.zip")
+    assert stats["provenance"]["packages"]["imitation"] == "1.0.1"
+    # The returns in the stats are the demonstrations' own.
+    returns = [float(np.sum(t.rews)) for t in trajectories]
+    assert stats["source"]["return_mean"] == pytest.approx(np.mean(returns))
+    # Raw observations: the first one is the (noised) start cell, not a normalized value.
+    assert np.all(np.abs(trajectories[0].obs[0, :2] - np.array([-1.5, 1.0])) <= 0.1 + 1e-9)
+    expert = odirl_envs.load_expert("OdirlPointMaze")
+    action, _ = expert.predict(trajectories[0].obs[0], deterministic=True)
+    np.testing.assert_allclose(action, trajectories[0].acts[0], atol=1e-6)
+
+
+def test_evaluate_command_prints_the_bundled_figures(tmp_path, tiny_config, tmp_data_root, capsys):
+    folder = train_expert(
+        "OdirlPointMaze",
+        seed=2,
+        log_folder=tmp_path,
+        eval_freq=600,
+        n_eval_episodes=1,
+        save_freq=600,
+        verbose=0,
+        config=tiny_config,
+    )
+    demos.bundle("OdirlPointMaze", folder / "final_model.zip", n_episodes=1)
+    main(["evaluate", "OdirlPointMaze", "--fresh", "1"])
+    out = capsys.readouterr().out
+    assert "Bundled (from stats.json)" in out and "Fresh evaluation" in out
+    assert out.count("| OdirlPointMaze | 1 |") == 2
+
+
+def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_config, tmp_data_root):
+    with pytest.raises(bundled.BundledDataError, match=r"demonstrations.*python -m sb3_odirl.experts bundle OdirlAnt"):
+        odirl_envs.load_demonstrations("OdirlAnt-target-v0")
+    with pytest.raises(bundled.BundledDataError, match=r"expert\.zip.*bundle OdirlAnt"):
+        odirl_envs.load_expert("OdirlAnt")
+    folder = train_expert(
+        "OdirlPointMaze",
+        seed=3,
+        log_folder=tmp_path,
+        eval_freq=600,
+        n_eval_episodes=1,
+        save_freq=600,
+        verbose=0,
+        config=tiny_config,
+    )
+    demos.bundle("OdirlPointMaze", folder / "final_model.zip", n_episodes=2)
+    data = tmp_data_root / "OdirlPointMaze"
+    backup = tmp_path / "backup"
+    shutil.copytree(data, backup)
+
+    arrow = next((data / "demonstrations").glob("*.arrow"))
+    arrow.write_bytes(arrow.read_bytes()[:100])  # truncated
+    with pytest.raises(bundled.BundledDataError, match=r"Corrupt demonstrations.*bundle OdirlPointMaze"):
+        odirl_envs.load_demonstrations("OdirlPointMaze")
+
+    shutil.rmtree(data)
+    shutil.copytree(backup, data)
+    stats = json.loads((data / "stats.json").read_text())
+    stats["demonstrations"]["episodes"] = 3
+    (data / "stats.json").write_text(json.dumps(stats))
+    with pytest.raises(bundled.BundledDataError, match=r"hold 2 episodes / 600 transitions but stats\.json says 3"):
+        odirl_envs.load_demonstrations("OdirlPointMaze")
+
+    (data / "stats.json").write_text("{not json")
+    with pytest.raises(bundled.BundledDataError, match="Unreadable stats file"):
+        odirl_envs.load_stats("OdirlPointMaze")
+
+    (data / "expert.zip").write_bytes(b"not a zip")
+    with pytest.raises(bundled.BundledDataError, match=r"Corrupt expert.*expert\.zip"):
+        odirl_envs.load_expert("OdirlPointMaze")
+    with pytest.raises(odirl_envs.UnknownPairError):
+        odirl_envs.load_demonstrations("OdirlHopper")
+
+
+# ---------------------------------------------------------------- the bundled data itself
+
+#: Quality floors of the bundled experts in their source domain (issue "Experts and demonstrations").
+FLOORS = {
+    "OdirlPointMaze": ("success_rate", 0.95),
+    "OdirlHalfCheetah": ("return_mean", 4000.0),
+    "OdirlAnt": ("return_mean", 2500.0),
+}
+MIN_EPISODES = {"OdirlPointMaze": 20, "OdirlHalfCheetah": 10, "OdirlAnt": 10}
+
+
+def _bundled_or_skip(name: str) -> dict:
+    if not (bundled.data_dir(name) / bundled.STATS_FILE).is_file():
+        pytest.skip(f"{name} has no bundle yet: python -m sb3_odirl.experts bundle {name}")
+    return odirl_envs.load_stats(name)
+
+
+@pytest.mark.parametrize("name", PAIR_NAMES)
+def test_bundled_demonstrations_match_their_stats_and_spaces(name, make_env):
+    stats = _bundled_or_skip(name)
+    trajectories = odirl_envs.load_demonstrations(name)
+    env = make_env(odirl_envs.PAIRS[name].source_id)
+    assert len(trajectories) == stats["source"]["episodes"] >= MIN_EPISODES[name]
+    for t in trajectories:
+        assert t.obs.shape[1:] == env.observation_space.shape and len(t.obs) == len(t.acts) + 1
+        assert t.acts.shape[1:] == env.action_space.shape
+        assert np.all(env.action_space.low <= t.acts) and np.all(t.acts <= env.action_space.high)
+    key, floor = FLOORS[name]
+    assert stats["source"][key] >= floor
+    # The expert-in-target reference is clearly worse than the source: the pair tests something.
+    assert stats["target"]["return_mean"] < stats["source"]["return_mean"] - 2 * stats["source"]["return_std"]
+    assert stats["expert"]["sha256"] == demos.sha256(bundled.data_dir(name) / bundled.EXPERT_FILE)
+
+
+@pytest.mark.parametrize("name", PAIR_NAMES)
+def test_bundled_expert_reproduces_its_source_return(name):
+    stats = _bundled_or_skip(name)
+    episodes = demos.run_expert(odirl_envs.load_expert(name), odirl_envs.PAIRS[name].source_id, 3, seed=12345)
+    fresh = episodes.stats()["return_mean"]
+    assert abs(fresh - stats["source"]["return_mean"]) <= max(stats["source"]["return_std"], 1e-6) * 2
