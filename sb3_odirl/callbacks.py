@@ -1,0 +1,112 @@
+"""Generator callbacks that feed the dynamics-difference estimator (Algorithm 1, lines 4-6).
+
+Both run inside the generator's ``learn`` (imitation's ``train_gen``), because
+imitation empties its buffer of target transitions itself at the end of
+``train_gen``; a callback sees every target transition as it happens.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_odirl.dynamics import DynamicsDifference
+
+
+def next_observations(new_obs: np.ndarray, dones: np.ndarray, infos: list[dict]) -> np.ndarray:
+    """The true s' of a VecEnv step: SB3 auto-resets, so a finished episode's s' is in its info."""
+    next_obs = np.array(new_obs, copy=True)
+    for i, done in enumerate(dones):
+        if done:
+            next_obs[i] = infos[i]["terminal_observation"]
+    return next_obs
+
+
+class TargetTransitionsCallback(BaseCallback):
+    """Algorithm 1, line 4: every target transition of the generator goes into ``B_target``.
+
+    Works for on-policy (PPO: ``clipped_actions``) and off-policy (SAC: ``actions``)
+    generators; the action stored is the one the env received.
+
+    :param dynamics: the estimator whose target buffer is filled.
+    """
+
+    def __init__(self, dynamics: DynamicsDifference) -> None:
+        super().__init__()
+        self.dynamics = dynamics
+        self.n_target_steps = 0
+
+    def _on_step(self) -> bool:
+        obs = self.model._last_obs  # s_t: SB3 overwrites it only after the callback
+        actions = self.locals["clipped_actions"] if "clipped_actions" in self.locals else self.locals["actions"]
+        next_obs = next_observations(self.locals["new_obs"], self.locals["dones"], self.locals["infos"])
+        self.dynamics.add_target(obs, actions.reshape(len(obs), *self.dynamics.action_space.shape), next_obs)
+        self.n_target_steps += len(obs)
+        return True
+
+
+class SourceRolloutCallback(BaseCallback):
+    """Algorithm 1, lines 5-6: sparse rollouts of the current policy in the source, into ``B_source``.
+
+    After each generator rollout, the source env is stepped until the source steps
+    taken equal ``floor(target steps / source_ratio)``, so one unit of source
+    interaction is spent per ``source_ratio`` units of target interaction (the
+    paper's ``r``). The source env keeps its episode across calls. Once
+    ``source_budget`` source steps are spent, no more are taken.
+
+    :param source_env: the source domain, as a VecEnv with one env.
+    :param dynamics: the estimator whose source buffer is filled.
+    :param source_ratio: target steps per source step (the paper's ``r``; >= 1).
+    :param source_budget: the most source steps ever taken; None for no cap.
+    """
+
+    def __init__(
+        self,
+        source_env: VecEnv,
+        dynamics: DynamicsDifference,
+        source_ratio: float,
+        source_budget: int | None = None,
+    ) -> None:
+        super().__init__()
+        if source_env.num_envs != 1:
+            raise ValueError(
+                f"source_env must hold one env (source steps are counted one by one), got {source_env.num_envs}."
+            )
+        if source_ratio < 1:
+            raise ValueError(f"source_ratio must be >= 1 (target steps per source step), got {source_ratio}.")
+        self.source_env, self.dynamics = source_env, dynamics
+        self.source_ratio, self.source_budget = source_ratio, source_budget
+        self.n_source_steps = 0
+        self.n_source_episodes = 0
+        self._obs: np.ndarray | None = None
+
+    @property
+    def budget_left(self) -> float:
+        """Source steps that may still be taken."""
+        return np.inf if self.source_budget is None else self.source_budget - self.n_source_steps
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        due = int(self.model.num_timesteps // self.source_ratio) - self.n_source_steps
+        self.collect(int(min(due, self.budget_left)))
+
+    def collect(self, n_steps: int) -> None:
+        """Take ``n_steps`` source steps with the current (stochastic) policy; store them."""
+        if n_steps <= 0:
+            return
+        if self._obs is None:
+            self._obs = self.source_env.reset()
+        obs, acts, next_obs = [], [], []
+        for _ in range(n_steps):
+            action, _ = self.model.predict(self._obs, deterministic=False)
+            new_obs, _, dones, infos = self.source_env.step(action)
+            obs.append(self._obs[0])
+            acts.append(np.asarray(action)[0])
+            next_obs.append(next_observations(new_obs, dones, infos)[0])
+            self.n_source_episodes += int(dones[0])
+            self._obs = new_obs
+        self.dynamics.add_source(np.stack(obs), np.stack(acts), np.stack(next_obs))
+        self.n_source_steps += n_steps

@@ -1,0 +1,302 @@
+r"""ODIRL: AIRL, plus ``alpha * DD`` on expert logits, plus where the source data comes from.
+
+Kang, Liu, Cao and Wang, "Off-Dynamics Inverse Reinforcement Learning from
+Hetero-Domain". The discriminator of AIRL (Fu et al., 2018) is
+
+.. math::  D(s, a, s') = \frac{\exp f(s, a, s')}{\exp f(s, a, s') + \pi(a|s)},
+           \quad \operatorname{logit} D = f - \log\pi,
+
+with the shaped reward :math:`f = g(s) + \gamma h(s') - h(s)`. ODIRL's Eq.
+(discriminator2) changes it only on expert samples, which come from the source:
+
+.. math::  \operatorname{logit} D'(s, a, s') = f + \alpha\, DD(s, a, s') - \log\pi,
+
+where :math:`DD = \log p_{target}(s'|s,a) - \log p_{source}(s'|s,a)` is estimated
+by :class:`~sb3_odirl.dynamics.DynamicsDifference` from source transitions
+(collected sparsely) and target transitions (all the generator's). The generator
+is trained on AIRL's reward: DD never enters the policy's reward.
+
+Algorithm 1, line by line, as :class:`ODIRLTrainer` runs it (the loop is imitation's
+``AdversarialTrainer``: ``train_gen``, then ``n_disc_updates_per_round`` x ``train_disc``):
+
+- line 4, target rollout into ``B_target``: :class:`~sb3_odirl.callbacks.TargetTransitionsCallback`;
+- lines 5-6, source rollout every ``r``-th unit: :class:`~sb3_odirl.callbacks.SourceRolloutCallback`;
+- line 7, train the classifiers: :meth:`ODIRLTrainer.train_gen` (after the generator's rollouts);
+- lines 8-9, DD on the discriminator batch and the discriminator step:
+  :meth:`ODIRLTrainer._make_disc_train_batches` and :meth:`ODIRLTrainer.logits_expert_is_high`;
+- line 10, MaxEnt RL on AIRL's reward: imitation's ``train_gen``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from typing import Any, Literal
+
+import numpy as np
+import torch as th
+from imitation.algorithms.adversarial.airl import AIRL
+from imitation.data import types
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_odirl.callbacks import SourceRolloutCallback, TargetTransitionsCallback
+from sb3_odirl.dynamics import DynamicsDifference
+
+Correction = Literal["paper", "consistent", "expert_neg"]
+CORRECTIONS: tuple[str, ...] = ("paper", "consistent", "expert_neg")
+
+
+def dd_logit_offsets(
+    dd_expert: th.Tensor, dd_gen: th.Tensor, alpha: float, correction: Correction, dd_clip: float = 10.0
+) -> tuple[th.Tensor, th.Tensor]:
+    r"""Where and how DD enters the discriminator's logits: the one place that says so.
+
+    Returns the terms added to the AIRL logits ``f - log pi`` of the expert and the
+    generator samples:
+
+    - ``"paper"`` (the paper's Eq. discriminator2, the default): expert ``+alpha*DD``,
+      generator 0. DD is not clipped.
+    - ``"consistent"``: every sample ``-alpha*clip(DD)``, each with its own (s, a, s').
+      At the discriminator's optimum ``f`` then no longer absorbs the dynamics term
+      when ``alpha = 1``.
+    - ``"expert_neg"``: expert ``-alpha*clip(DD)``, generator 0.
+
+    Not the paper's: the two variants, offered because the faithful form pushes ``f`` *up*
+    wherever ``DD < 0`` (expert transitions the target forbids); see README, "Design notes".
+
+    :param dd_expert: DD of the expert samples, shape (B,).
+    :param dd_gen: DD of the generator samples, shape (B,).
+    :param alpha: scale of the term (>= 0).
+    :param correction: one of ``"paper"``, ``"consistent"``, ``"expert_neg"``.
+    :param dd_clip: the variants clip DD to ``[-dd_clip, dd_clip]``.
+    """
+    if correction == "paper":
+        return alpha * dd_expert, th.zeros_like(dd_gen)
+    if correction == "consistent":
+        return -alpha * dd_expert.clamp(-dd_clip, dd_clip), -alpha * dd_gen.clamp(-dd_clip, dd_clip)
+    if correction == "expert_neg":
+        return -alpha * dd_expert.clamp(-dd_clip, dd_clip), th.zeros_like(dd_gen)
+    raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}.")
+
+
+class ODIRLTrainer(AIRL):
+    """imitation's AIRL with the dynamics-difference term on the discriminator's logits.
+
+    :param demonstrations: expert demonstrations, recorded in the *source* domain.
+    :param demo_batch_size: expert samples per discriminator batch (as AIRL).
+    :param venv: the *target* domain the generator trains in.
+    :param gen_algo: the generator (PPO or SAC, stochastic as AIRL needs).
+    :param reward_net: AIRL's shaped reward net ``f = g + gamma h(s') - h(s)``.
+    :param source_venv: the *source* domain, one env, for the sparse source rollouts.
+    :param dynamics: the DD estimator (its buffers are filled here).
+    :param alpha: scale of DD in the logits (the paper's code: 100).
+    :param correction: how DD enters the logits; see :func:`dd_logit_offsets`.
+    :param dd_clip: clip of DD for the variants.
+    :param source_ratio: target steps per source step (the paper's ``r``).
+    :param source_budget: cap on source steps; None for none.
+    :param classifier_updates_per_round: classifier gradient steps after each generator round.
+    :param dd_warmup_source: DD stays off until the source buffer holds this many transitions.
+    :param dd_warmup_updates: ... and the classifiers have had this many updates.
+    :param dd_log_samples: expert transitions on which DD and its support are logged each round.
+    :param kwargs: passed to imitation's ``AIRL`` / ``AdversarialTrainer``.
+    """
+
+    def __init__(
+        self,
+        *,
+        demonstrations: Any,
+        demo_batch_size: int,
+        venv: VecEnv,
+        gen_algo: Any,
+        reward_net: Any,
+        source_venv: VecEnv,
+        dynamics: DynamicsDifference,
+        alpha: float = 100.0,
+        correction: Correction = "paper",
+        dd_clip: float = 10.0,
+        source_ratio: float = 30,
+        source_budget: int | None = None,
+        classifier_updates_per_round: int = 100,
+        dd_warmup_source: int = 256,
+        dd_warmup_updates: int = 100,
+        dd_log_samples: int = 1024,
+        **kwargs: Any,
+    ) -> None:
+        validate_odirl_args(alpha, correction, dd_clip, source_ratio, source_budget, classifier_updates_per_round)
+        super().__init__(
+            demonstrations=demonstrations,
+            demo_batch_size=demo_batch_size,
+            venv=venv,
+            gen_algo=gen_algo,
+            reward_net=reward_net,
+            **kwargs,
+        )
+        self.dynamics = dynamics
+        self.alpha, self.correction, self.dd_clip = alpha, correction, dd_clip
+        self.classifier_updates_per_round = classifier_updates_per_round
+        self.dd_warmup_source, self.dd_warmup_updates = dd_warmup_source, dd_warmup_updates
+        self.target_callback = TargetTransitionsCallback(dynamics)
+        self.source_callback = SourceRolloutCallback(source_venv, dynamics, source_ratio, source_budget)
+        # The generator's learn now also feeds B_target and B_source (Algorithm 1, lines 4-6).
+        self.gen_callback = CallbackList(
+            [c for c in (self.gen_callback, self.target_callback, self.source_callback) if c]
+        )
+        self._pending_offsets: th.Tensor | None = None
+        self._dd_log_obs = self._dd_log_sample(dd_log_samples)
+
+    # ------------------------------------------------------------------ Algorithm 1, line 7
+
+    @property
+    def dd_active(self) -> bool:
+        """Whether DD enters the logits yet (alpha > 0 and the warm-up is over)."""
+        return (
+            self.alpha > 0
+            and self.dynamics.n_source >= self.dd_warmup_source
+            and self.dynamics.n_updates >= self.dd_warmup_updates
+        )
+
+    def train_gen(self, total_timesteps: int | None = None, learn_kwargs: Mapping | None = None) -> None:
+        """Generator round (lines 4-6 and 10, imitation's), then the classifiers' round (line 7)."""
+        super().train_gen(total_timesteps, learn_kwargs)
+        self.train_classifiers()
+
+    def train_classifiers(self) -> dict[str, float]:
+        """Train q_SA and q_SAS on B_source vs B_target; log them and DD on expert data."""
+        stats: dict[str, float] = {}
+        if self.dynamics.n_source > 0 and self.classifier_updates_per_round > 0:
+            stats = self.dynamics.train(self.classifier_updates_per_round)
+        for key, value in stats.items():
+            self.logger.record(f"classifier/{key}", value)
+        self.logger.record("source/steps", self.source_callback.n_source_steps)
+        self.logger.record("source/episodes", self.source_callback.n_source_episodes)
+        self.logger.record("target/steps", self.target_callback.n_target_steps)
+        self.logger.record("dd/active", float(self.dd_active))
+        if self.dynamics.n_updates > 0:
+            obs, acts, next_obs = self._dd_log_obs
+            dd = self.dynamics.dd(obs, acts, next_obs)
+            self.logger.record("dd/expert_mean", float(dd.mean()))
+            self.logger.record("dd/expert_std", float(dd.std()))
+            self.logger.record("dd/expert_support", self.expert_support())
+        return stats
+
+    def _dd_log_sample(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A fixed random subset of expert transitions to log DD and its support on."""
+        batches = [self._next_expert_batch() for _ in range(max(1, -(-n // self.demo_batch_size)))]
+        get = lambda k: np.concatenate([np.asarray(b[k]) for b in batches])[:n]  # noqa: E731
+        return get("obs"), get("acts"), get("next_obs")
+
+    def expert_support(self, max_points: int = 2048) -> float:
+        """Share of logged expert (s, a) with a neighbour in both B_source and B_target.
+
+        A point has a neighbour in a buffer when its nearest (s, a) there, in units
+        of the target buffer's std, is no farther than the 95th percentile of that
+        buffer's own nearest-neighbour distances. Elsewhere DD is extrapolated.
+        """
+        rng = np.random.default_rng(0)
+
+        def sa(buffer: Any) -> th.Tensor:
+            n = buffer.size()
+            idx = rng.choice(n, size=min(n, max_points), replace=False)
+            obs = buffer.observations[idx, 0].reshape(len(idx), -1)
+            acts = buffer.actions[idx, 0].reshape(len(idx), -1)
+            return th.as_tensor(np.concatenate([obs, acts], axis=1), dtype=th.float32)
+
+        source, target = sa(self.dynamics.source_buffer), sa(self.dynamics.target_buffer)
+        obs, acts, _ = self._dd_log_obs
+        expert = th.as_tensor(
+            np.concatenate([obs.reshape(len(obs), -1), acts.reshape(len(acts), -1)], 1), dtype=th.float32
+        )
+        scale = target.std(0).clamp_min(1e-6)
+        covered = th.ones(len(expert), dtype=th.bool)
+        for points in (source, target):
+            points = points / scale
+            own = th.cdist(points, points)
+            own.fill_diagonal_(float("inf"))
+            radius = th.quantile(own.min(1).values, 0.95) if len(points) > 1 else th.tensor(float("inf"))
+            covered &= th.cdist(expert / scale, points).min(1).values <= radius
+        return float(covered.float().mean())
+
+    # ------------------------------------------------------------------ Algorithm 1, lines 8-9
+
+    def _make_disc_train_batches(
+        self, *, gen_samples: Mapping | None = None, expert_samples: Mapping | None = None
+    ) -> Iterator[Mapping[str, th.Tensor]]:
+        """Discriminator minibatches as imitation makes them, with the DD logit offsets of each attached.
+
+        The samples are drawn here (as imitation would) so that DD is computed on the
+        raw (s, a, s') of exactly the samples in each minibatch. ``train_disc`` passes
+        only some batch fields on to :meth:`logits_expert_is_high`, so the offsets go
+        through ``self._pending_offsets``, set just before each minibatch is yielded
+        and consumed by the next logits call.
+        """
+        if expert_samples is None:
+            expert_samples = self._next_expert_batch()
+        if gen_samples is None:
+            if self._gen_replay_buffer.size() == 0:
+                raise RuntimeError("No generator samples for training. Call `train_gen()` first.")
+            gen_samples = types.dataclass_quick_asdict(self._gen_replay_buffer.sample(self.demo_batch_size))
+        expert_off, gen_off = self._offsets(expert_samples, gen_samples)
+        mb = self.demo_minibatch_size
+        batches = super()._make_disc_train_batches(gen_samples=gen_samples, expert_samples=expert_samples)
+        for i, batch in enumerate(batches):
+            self._pending_offsets = th.cat([expert_off[i * mb : (i + 1) * mb], gen_off[i * mb : (i + 1) * mb]])
+            yield batch
+        self._pending_offsets = None
+
+    def _offsets(self, expert: Mapping, gen: Mapping) -> tuple[th.Tensor, th.Tensor]:
+        device = self.reward_train.device
+        n = len(expert["obs"])
+        if not self.dd_active:
+            return th.zeros(n, device=device), th.zeros(len(gen["obs"]), device=device)  # exactly AIRL
+
+        def dd(samples: Mapping) -> th.Tensor:
+            arrays = (
+                np.asarray(samples[k].cpu() if th.is_tensor(samples[k]) else samples[k])
+                for k in ("obs", "acts", "next_obs")
+            )
+            return th.as_tensor(self.dynamics.dd(*arrays), dtype=th.float32, device=device)
+
+        return dd_logit_offsets(dd(expert), dd(gen), self.alpha, self.correction, self.dd_clip)
+
+    def logits_expert_is_high(
+        self,
+        state: th.Tensor,
+        action: th.Tensor,
+        next_state: th.Tensor,
+        done: th.Tensor,
+        log_policy_act_prob: th.Tensor | None = None,
+    ) -> th.Tensor:
+        r"""AIRL's ``f - log pi``, plus the pending DD offsets of this minibatch (Eq. discriminator2).
+
+        Outside a discriminator step (no pending offsets) this is exactly AIRL's.
+        """
+        logits = super().logits_expert_is_high(state, action, next_state, done, log_policy_act_prob)
+        if self._pending_offsets is not None:
+            logits = logits + self._pending_offsets.to(logits.dtype)
+            self._pending_offsets = None
+        return logits
+
+
+def validate_odirl_args(
+    alpha: float,
+    correction: str,
+    dd_clip: float,
+    source_ratio: float,
+    source_budget: int | None,
+    classifier_updates_per_round: int,
+) -> None:
+    """Raise a clear error for an ODIRL setting out of its range."""
+    if not alpha >= 0:
+        raise ValueError(f"alpha must be >= 0 (0 is plain AIRL), got {alpha}.")
+    if correction not in CORRECTIONS:
+        raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}.")
+    if not dd_clip > 0:
+        raise ValueError(f"dd_clip must be > 0, got {dd_clip}.")
+    if not source_ratio >= 1:
+        raise ValueError(
+            f"source_ratio must be >= 1 (target steps per source step; the paper: 30 or 100), got {source_ratio}."
+        )
+    if source_budget is not None and source_budget < 0:
+        raise ValueError(f"source_budget must be None or >= 0, got {source_budget}.")
+    if classifier_updates_per_round < 0:
+        raise ValueError(f"classifier_updates_per_round must be >= 0, got {classifier_updates_per_round}.")
