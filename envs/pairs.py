@@ -33,7 +33,10 @@ class EnvPair:
     :param entry_point: ``"module:callable"`` that builds either member.
     :param source_kwargs: keyword arguments of the source member.
     :param target_kwargs: keyword arguments of the target member.
-    :param max_episode_steps: the shared fixed horizon.
+    :param max_episode_steps: the shared horizon (the longest an episode runs).
+    :param fixed_horizon: whether every episode runs exactly ``max_episode_steps``
+        (AIRL-style methods are biased otherwise; imitation refuses variable horizons
+        unless told to allow them).
     """
 
     name: str
@@ -44,6 +47,9 @@ class EnvPair:
     source_kwargs: Mapping[str, Any]
     target_kwargs: Mapping[str, Any]
     max_episode_steps: int
+    fixed_horizon: bool = True
+    #: The paper's r for this task: target steps per source step (30 PointMaze, 100 locomotion).
+    source_ratio: int = 100
 
     @property
     def ids(self) -> tuple[str, str]:
@@ -59,7 +65,16 @@ class EnvPair:
         raise UnknownPairError(f"{env_id!r} is not a member of pair {self.name!r} (members: {self.ids}).")
 
 
-def _pair(name: str, shift: str, entry_point: str, source: dict, target: dict, horizon: int) -> EnvPair:
+def _pair(
+    name: str,
+    shift: str,
+    entry_point: str,
+    source: dict,
+    target: dict,
+    horizon: int,
+    fixed: bool = True,
+    source_ratio: int = 100,
+) -> EnvPair:
     return EnvPair(
         name=name,
         source_id=f"{name}-source-v0",
@@ -69,6 +84,8 @@ def _pair(name: str, shift: str, entry_point: str, source: dict, target: dict, h
         source_kwargs=source,
         target_kwargs=target,
         max_episode_steps=horizon,
+        fixed_horizon=fixed,
+        source_ratio=source_ratio,
     )
 
 
@@ -107,6 +124,7 @@ PAIRS: Mapping[str, EnvPair] = _PairRegistry(
             {"domain": "source"},
             {"domain": "target"},
             300,
+            source_ratio=30,
         ),
         _pair(
             "OdirlHalfCheetah",
@@ -123,6 +141,7 @@ PAIRS: Mapping[str, EnvPair] = _PairRegistry(
             {"disable_hind_legs": False},
             {"disable_hind_legs": True},
             1000,
+            fixed=False,  # Ant-v4 ends an episode when the torso leaves its healthy range
         ),
     ]
 )

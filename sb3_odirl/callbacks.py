@@ -8,6 +8,7 @@ imitation empties its buffer of target transitions itself at the end of
 from __future__ import annotations
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -59,6 +60,10 @@ class SourceRolloutCallback(BaseCallback):
     :param dynamics: the estimator whose source buffer is filled.
     :param source_ratio: target steps per source step (the paper's ``r``; >= 1).
     :param source_budget: the most source steps ever taken; None for no cap.
+    :param seed: seeds the source rollouts' own action-sampling stream. The policy's
+        sampling draws from torch's global RNG; the source rollouts run on a stream of
+        their own (saved and restored around each call), so taking them does not change
+        what the generator samples in the target.
     """
 
     def __init__(
@@ -67,6 +72,7 @@ class SourceRolloutCallback(BaseCallback):
         dynamics: DynamicsDifference,
         source_ratio: float,
         source_budget: int | None = None,
+        seed: int | None = None,
     ) -> None:
         super().__init__()
         if source_env.num_envs != 1:
@@ -80,6 +86,9 @@ class SourceRolloutCallback(BaseCallback):
         self.n_source_steps = 0
         self.n_source_episodes = 0
         self._obs: np.ndarray | None = None
+        with th.random.fork_rng(devices=[]):
+            th.manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
+            self._rng_state = th.random.get_rng_state()
 
     @property
     def budget_left(self) -> float:
@@ -100,13 +109,16 @@ class SourceRolloutCallback(BaseCallback):
         if self._obs is None:
             self._obs = self.source_env.reset()
         obs, acts, next_obs = [], [], []
-        for _ in range(n_steps):
-            action, _ = self.model.predict(self._obs, deterministic=False)
-            new_obs, _, dones, infos = self.source_env.step(action)
-            obs.append(self._obs[0])
-            acts.append(np.asarray(action)[0])
-            next_obs.append(next_observations(new_obs, dones, infos)[0])
-            self.n_source_episodes += int(dones[0])
-            self._obs = new_obs
+        with th.random.fork_rng(devices=[]):  # the source stream, not the generator's
+            th.random.set_rng_state(self._rng_state)
+            for _ in range(n_steps):
+                action, _ = self.model.predict(self._obs, deterministic=False)
+                new_obs, _, dones, infos = self.source_env.step(action)
+                obs.append(self._obs[0])
+                acts.append(np.asarray(action)[0])
+                next_obs.append(next_observations(new_obs, dones, infos)[0])
+                self.n_source_episodes += int(dones[0])
+                self._obs = new_obs
+            self._rng_state = th.random.get_rng_state()
         self.dynamics.add_source(np.stack(obs), np.stack(acts), np.stack(next_obs))
         self.n_source_steps += n_steps

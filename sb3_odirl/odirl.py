@@ -35,10 +35,12 @@ from typing import Any, Literal
 import numpy as np
 import torch as th
 from imitation.algorithms.adversarial.airl import AIRL
-from imitation.data import types
+from imitation.data import rollout, types
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_odirl.adversarial import make_env
+from sb3_odirl.baselines import AIRL as AIRLFacade
 from sb3_odirl.callbacks import SourceRolloutCallback, TargetTransitionsCallback
 from sb3_odirl.dynamics import DynamicsDifference
 
@@ -98,6 +100,9 @@ class ODIRLTrainer(AIRL):
     :param dd_warmup_source: DD stays off until the source buffer holds this many transitions.
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param dd_log_samples: expert transitions on which DD and its support are logged each round.
+    :param seed: seeds ODIRL's own random streams: the source rollouts' action sampling and
+        that choice of expert transitions. They are separate from the generator's and the
+        discriminator's, so with ``alpha = 0`` a run is exactly imitation's AIRL.
     :param kwargs: passed to imitation's ``AIRL`` / ``AdversarialTrainer``.
     """
 
@@ -120,6 +125,7 @@ class ODIRLTrainer(AIRL):
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         dd_log_samples: int = 1024,
+        seed: int | None = None,
         **kwargs: Any,
     ) -> None:
         validate_odirl_args(alpha, correction, dd_clip, source_ratio, source_budget, classifier_updates_per_round)
@@ -136,13 +142,13 @@ class ODIRLTrainer(AIRL):
         self.classifier_updates_per_round = classifier_updates_per_round
         self.dd_warmup_source, self.dd_warmup_updates = dd_warmup_source, dd_warmup_updates
         self.target_callback = TargetTransitionsCallback(dynamics)
-        self.source_callback = SourceRolloutCallback(source_venv, dynamics, source_ratio, source_budget)
+        self.source_callback = SourceRolloutCallback(source_venv, dynamics, source_ratio, source_budget, seed=seed)
         # The generator's learn now also feeds B_target and B_source (Algorithm 1, lines 4-6).
         self.gen_callback = CallbackList(
             [c for c in (self.gen_callback, self.target_callback, self.source_callback) if c]
         )
         self._pending_offsets: th.Tensor | None = None
-        self._dd_log_obs = self._dd_log_sample(dd_log_samples)
+        self._dd_log_obs = self._dd_log_sample(demonstrations, dd_log_samples, seed)
 
     # ------------------------------------------------------------------ Algorithm 1, line 7
 
@@ -179,11 +185,19 @@ class ODIRLTrainer(AIRL):
             self.logger.record("dd/expert_support", self.expert_support())
         return stats
 
-    def _dd_log_sample(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A fixed random subset of expert transitions to log DD and its support on."""
-        batches = [self._next_expert_batch() for _ in range(max(1, -(-n // self.demo_batch_size)))]
-        get = lambda k: np.concatenate([np.asarray(b[k]) for b in batches])[:n]  # noqa: E731
-        return get("obs"), get("acts"), get("next_obs")
+    @staticmethod
+    def _dd_log_sample(demonstrations: Any, n: int, seed: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A fixed random subset of expert transitions to log DD and its support on.
+
+        Drawn with its own generator, not from imitation's expert data loader, whose
+        shuffling uses torch's global RNG.
+        """
+        if isinstance(demonstrations, types.TransitionsMinimal):
+            transitions = demonstrations
+        else:
+            transitions = rollout.flatten_trajectories(list(demonstrations))
+        idx = np.random.default_rng(seed).permutation(len(transitions))[:n]
+        return transitions.obs[idx], transitions.acts[idx], transitions.next_obs[idx]
 
     def expert_support(self, max_points: int = 2048) -> float:
         """Share of logged expert (s, a) with a neighbour in both B_source and B_target.
@@ -300,3 +314,127 @@ def validate_odirl_args(
         raise ValueError(f"source_budget must be None or >= 0, got {source_budget}.")
     if classifier_updates_per_round < 0:
         raise ValueError(f"classifier_updates_per_round must be >= 0, got {classifier_updates_per_round}.")
+
+
+class ODIRL(AIRLFacade):
+    """ODIRL, SB3-style: ``ODIRL("MlpPolicy", "OdirlPointMaze-target-v0").learn(200_000)``.
+
+    AIRL (:class:`~sb3_odirl.baselines.AIRL`) trained in the target on source
+    demonstrations, with ``alpha * DD`` on the expert logits (:class:`ODIRLTrainer`).
+    For a registered pair the source env, the demonstrations and the source ratio
+    are the pair's unless given.
+
+    :param source_env: the source domain (id or one-env VecEnv); default the pair's source.
+    :param alpha: scale of DD (the paper's code: 100; the variants are meant for 1).
+    :param correction: ``"paper"`` (default), ``"consistent"`` or ``"expert_neg"``; see
+        :func:`dd_logit_offsets`.
+    :param dd_clip: clip of DD in the variants.
+    :param source_ratio: target steps per source step; default the pair's (the paper's r).
+    :param source_budget: cap on source steps; None for none.
+    :param classifier_updates_per_round: classifier updates after each generator round
+        (the paper's code: 100).
+    :param dd_warmup_source: DD stays off until the source buffer holds this many transitions...
+    :param dd_warmup_updates: ... and the classifiers have had this many updates.
+    :param classifier_kwargs: passed to :class:`~sb3_odirl.dynamics.DynamicsDifference`
+        (``hidden_sizes``, ``learning_rate``, ``input_noise``, ``batch_size``, ...).
+    :param kwargs: see :class:`~sb3_odirl.baselines.AIRL`.
+    """
+
+    algo_name = "ODIRL"
+    trainer_class = ODIRLTrainer
+
+    def __init__(
+        self,
+        policy: Any = "MlpPolicy",
+        env: Any = "OdirlPointMaze-target-v0",
+        demonstrations: Any = None,
+        *,
+        source_env: Any = None,
+        alpha: float = 100.0,
+        correction: Correction = "paper",
+        dd_clip: float = 10.0,
+        source_ratio: float | None = None,
+        source_budget: int | None = None,
+        classifier_updates_per_round: int = 100,
+        dd_warmup_source: int = 256,
+        dd_warmup_updates: int = 100,
+        classifier_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        # Check what can be checked before anything is built.
+        validate_odirl_args(alpha, correction, dd_clip, source_ratio or 1, source_budget, classifier_updates_per_round)
+        self.odirl_kwargs = dict(
+            alpha=alpha,
+            correction=correction,
+            dd_clip=dd_clip,
+            source_budget=source_budget,
+            classifier_updates_per_round=classifier_updates_per_round,
+            dd_warmup_source=dd_warmup_source,
+            dd_warmup_updates=dd_warmup_updates,
+        )
+        self._source_env_arg, self._source_ratio_arg = source_env, source_ratio
+        self.classifier_kwargs = dict(classifier_kwargs or {})
+        self._subclass_kwargs = {
+            **self.odirl_kwargs,
+            "source_ratio": source_ratio,
+            "classifier_kwargs": self.classifier_kwargs,
+            "source_env": source_env if isinstance(source_env, str) else None,
+        }
+        super().__init__(policy, env, demonstrations, **kwargs)
+
+    def _check_extra_args(self) -> None:
+        source = self._source_env_arg
+        if source is None:
+            if self.pair is None:
+                raise ValueError(f"{self.env_id or 'This env'} is not a registered pair's target; pass `source_env=`.")
+            source = self.pair.source_id
+        self.source_env = make_env(source, 1, None if self.seed is None else self.seed + 1)
+        for space in ("observation_space", "action_space"):
+            s, t = getattr(self.source_env, space), getattr(self.env, space)
+            if s != t:
+                raise ValueError(f"Source and target {space}s differ ({s} vs {t}); ODIRL needs the same spaces.")
+        ratio = self._source_ratio_arg
+        if ratio is None:
+            if self.pair is None:
+                raise ValueError("Pass `source_ratio=` (target steps per source step) for an unregistered env.")
+            ratio = self.pair.source_ratio
+        self.source_ratio = ratio
+        validate_odirl_args(
+            source_ratio=ratio,
+            **{
+                k: self.odirl_kwargs[k]
+                for k in ("alpha", "correction", "dd_clip", "source_budget", "classifier_updates_per_round")
+            },
+        )
+        self.dynamics = DynamicsDifference(
+            self.env.observation_space, self.env.action_space, seed=self.seed, **self.classifier_kwargs
+        )
+
+    def _make_trainer(self, **kwargs: Any) -> ODIRLTrainer:
+        return ODIRLTrainer(
+            source_venv=self.source_env,
+            dynamics=self.dynamics,
+            source_ratio=self.source_ratio,
+            **self.odirl_kwargs,
+            **kwargs,
+        )
+
+    @property
+    def source_steps(self) -> int:
+        """Source env steps taken so far."""
+        return self.trainer.source_callback.n_source_steps
+
+    def _extra_state(self) -> dict[str, Any]:
+        cb = self.trainer.source_callback
+        return {
+            "dynamics": self.dynamics.state_dict(),
+            "source_steps": cb.n_source_steps,
+            "source_episodes": cb.n_source_episodes,
+            "target_steps": self.trainer.target_callback.n_target_steps,
+        }
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self.dynamics.load_state_dict(state["dynamics"])
+        cb = self.trainer.source_callback
+        cb.n_source_steps, cb.n_source_episodes = state["source_steps"], state["source_episodes"]
+        self.trainer.target_callback.n_target_steps = state["target_steps"]

@@ -64,3 +64,30 @@ def mujoco_state(env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
     """``(qpos, qvel)`` copies of any member env's simulator state."""
     sim = getattr(env.unwrapped, "point_env", env.unwrapped)
     return sim.data.qpos.copy(), sim.data.qvel.copy()
+
+
+def scripted_maze_demonstrations(n_episodes: int = 4, seed: int = 0, path=None):
+    """Demonstrations of the scripted gap-path controller in the PointMaze *source*, via imitation's rollout."""
+    from imitation.data import rollout
+    from imitation.data.wrappers import RolloutInfoWrapper
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from odirl_envs.point_maze import SOURCE_GAP_PATH
+
+    venv = make_vec_env("OdirlPointMaze-source-v0", n_envs=1, seed=seed, wrapper_class=RolloutInfoWrapper)
+    controller = WaypointController(venv.envs[0], path or SOURCE_GAP_PATH)
+
+    def policy(obs, states, episode_starts):
+        if episode_starts is not None and episode_starts[0]:
+            controller.reset()
+        return controller(obs[0])[None], None
+
+    trajectories = rollout.rollout(policy, venv, rollout.make_min_episodes(n_episodes), rng=np.random.default_rng(seed))
+    venv.close()
+    return list(trajectories)[:n_episodes]
+
+
+@pytest.fixture(scope="session")
+def maze_demos():
+    """Four scripted source-domain PointMaze demonstrations (300 transitions each)."""
+    return scripted_maze_demonstrations()

@@ -1,0 +1,444 @@
+"""The SB3-style face shared by ODIRL, AIRL and GAIL: ``Algo("MlpPolicy", env).learn(n)``.
+
+The algorithms themselves are imitation's trainers (and :class:`~sb3_odirl.odirl.ODIRLTrainer`);
+this module builds what they need from SB3-style arguments (env ids or VecEnvs,
+the pair's bundled demonstrations, a PPO generator), and gives them SB3's surface:
+``learn``, ``predict``, ``save``/``load``, ``get_env``, ``num_timesteps``, ``logger``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import pathlib
+import tempfile
+import warnings
+import zipfile
+from collections.abc import Sequence
+from typing import Any, ClassVar, TypeVar
+
+import cloudpickle
+import gymnasium as gym
+import numpy as np
+import torch as th
+from imitation.algorithms.adversarial.airl import STOCHASTIC_POLICIES
+from imitation.algorithms.adversarial.common import AdversarialTrainer
+from imitation.data import serialize
+from imitation.data.types import Trajectory
+from imitation.data.wrappers import RolloutInfoWrapper
+from imitation.rewards.reward_nets import RewardNet
+from imitation.util import logger as imit_logger
+from imitation.util import networks
+from stable_baselines3 import PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.utils import get_latest_run_id, set_random_seed
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from tqdm.auto import tqdm
+
+import odirl_envs
+
+SelfAdversarial = TypeVar("SelfAdversarial", bound="AdversarialAlgorithm")
+MaybeCallback = BaseCallback | Sequence[BaseCallback] | None
+
+#: Keyword arguments of the generator that ``__init__`` takes under SB3's own names.
+GENERATOR_ARGS = (
+    "learning_rate",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "ent_coef",
+    "clip_range",
+    "vf_coef",
+    "max_grad_norm",
+)
+
+
+def env_id_of(venv: VecEnv) -> str | None:
+    """The registered id of a VecEnv's envs, if they have one."""
+    try:
+        spec = venv.get_attr("spec", indices=[0])[0]
+    except (AttributeError, IndexError):
+        return None
+    return spec.id if spec is not None else None
+
+
+def make_env(env: str | VecEnv, n_envs: int, seed: int | None) -> VecEnv:
+    """A VecEnv from an id (with Monitor and RolloutInfoWrapper, as imitation's rollouts expect) or as given."""
+    if isinstance(env, VecEnv):
+        return env
+    if isinstance(env, gym.Env):
+        raise TypeError("Pass the env as an id (e.g. 'OdirlPointMaze-target-v0') or as a VecEnv, not a gym.Env.")
+    if env not in gym.registry:
+        raise ValueError(f"Unknown env id {env!r}. Registered ODIRL pairs: {', '.join(odirl_envs.env_ids())}.")
+    return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=RolloutInfoWrapper)
+
+
+def load_demonstrations(demonstrations: Any, env_id: str | None) -> tuple[Sequence[Trajectory], str | None]:
+    """Demonstrations as imitation trajectories, and how to find them again (for ``save``)."""
+    if demonstrations is None:
+        if env_id is None:
+            raise ValueError("No demonstrations given and the env is not a registered pair; pass `demonstrations=`.")
+        pair = odirl_envs.pair_of(env_id)
+        return odirl_envs.load_demonstrations(pair.name), f"bundled:{pair.name}"
+    if isinstance(demonstrations, (str, os.PathLike)):
+        path = pathlib.Path(demonstrations)
+        if not path.exists():
+            raise FileNotFoundError(f"No demonstrations at {path} (expected imitation's format, `serialize.save`).")
+        return serialize.load(path), f"path:{path.resolve()}"
+    return list(demonstrations), None
+
+
+def check_demonstrations(demos: Sequence[Trajectory], venv: VecEnv) -> None:
+    """Raise a clear error when demonstrations are empty or do not fit the env's spaces."""
+    if len(demos) == 0 or sum(len(t.acts) for t in demos) == 0:
+        raise ValueError("The demonstrations are empty: pass at least one trajectory with at least one transition.")
+    obs_shape, act_shape = venv.observation_space.shape, venv.action_space.shape
+    first = demos[0]
+    if tuple(np.shape(first.obs)[1:]) != tuple(obs_shape):
+        raise ValueError(
+            f"Demonstration observations have shape {np.shape(first.obs)[1:]}, the env's are {obs_shape}. "
+            "Demonstrations must come from an env with the same observation space."
+        )
+    if tuple(np.shape(first.acts)[1:]) != tuple(act_shape):
+        raise ValueError(f"Demonstration actions have shape {np.shape(first.acts)[1:]}, the env's are {act_shape}.")
+
+
+class AdversarialAlgorithm:
+    """Base of the SB3-style adversarial IRL facades (ODIRL, AIRL, GAIL).
+
+    Subclasses set ``algo_name`` and implement :meth:`_make_reward_net` and :meth:`_make_trainer`.
+
+    :param policy: the generator's policy (SB3 policy name or class), e.g. ``"MlpPolicy"``.
+    :param env: the *target* env: a registered id or a VecEnv.
+    :param demonstrations: imitation trajectories, a path to saved ones, or None for the
+        pair's bundled demonstrations.
+    :param n_envs: parallel target envs when ``env`` is an id.
+    :param demo_batch_size: expert samples per discriminator update (as many generator samples).
+    :param n_disc_updates_per_round: discriminator updates after each generator round.
+    :param disc_learning_rate: Adam step size of the discriminator.
+    :param gen_replay_buffer_capacity: generator samples the discriminator draws from
+        (default: the last round's).
+    :param reward_net_kwargs: passed to the reward net.
+    :param allow_variable_horizon: let episodes differ in length (default: the pair's
+        ``not fixed_horizon``; False for unregistered envs, as imitation).
+    :param generator_class: the SB3 algorithm of the generator (PPO by default).
+    :param generator_kwargs: more keyword arguments of the generator.
+    :param learning_rate, n_steps, batch_size, n_epochs, gamma, gae_lambda, ent_coef,
+        clip_range, vf_coef, max_grad_norm: the generator's (SB3's names); None keeps SB3's default.
+    :param policy_kwargs: the generator policy's keyword arguments.
+    :param seed: seeds everything: SB3's global seed, the envs, the generator, the estimators.
+    :param verbose: 0 silent, 1 progress messages and the logger's stdout.
+    :param tensorboard_log: folder for tensorboard (and csv) logs; None for none.
+    :param device: torch device of the generator and the reward net.
+    """
+
+    algo_name: ClassVar[str] = "Adversarial"
+
+    def __init__(
+        self,
+        policy: str | type = "MlpPolicy",
+        env: str | VecEnv = "OdirlPointMaze-target-v0",
+        demonstrations: Any = None,
+        *,
+        n_envs: int = 1,
+        demo_batch_size: int = 1024,
+        n_disc_updates_per_round: int = 4,
+        disc_learning_rate: float = 3e-4,
+        gen_replay_buffer_capacity: int | None = None,
+        reward_net_kwargs: dict[str, Any] | None = None,
+        allow_variable_horizon: bool | None = None,
+        generator_class: type[BaseAlgorithm] = PPO,
+        generator_kwargs: dict[str, Any] | None = None,
+        learning_rate: Any = None,
+        n_steps: int | None = None,
+        batch_size: int | None = None,
+        n_epochs: int | None = None,
+        gamma: float | None = None,
+        gae_lambda: float | None = None,
+        ent_coef: float | None = None,
+        clip_range: Any = None,
+        vf_coef: float | None = None,
+        max_grad_norm: float | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        seed: int | None = None,
+        verbose: int = 0,
+        tensorboard_log: str | None = None,
+        device: th.device | str = "auto",
+    ) -> None:
+        gen_args = {k: v for k, v in locals().items() if k in GENERATOR_ARGS and v is not None}
+        base_kwargs = {
+            k: v for k, v in locals().items() if k not in ("self", "env", "demonstrations", "__class__", "gen_args")
+        }
+        # Everything `load` needs to rebuild the model: ours, and the subclass's own.
+        self._init_kwargs = {**base_kwargs, **getattr(self, "_subclass_kwargs", {})}
+        self.seed, self.verbose, self.device = seed, verbose, device
+        if seed is not None:
+            set_random_seed(seed)
+        self.env = make_env(env, n_envs, seed)
+        self.env_id = env_id_of(self.env)
+        self.pair = odirl_envs.pair_of(self.env_id) if self.env_id in odirl_envs.env_ids() else None
+        self._check_extra_args()
+        self.demonstrations, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id)
+        check_demonstrations(self.demonstrations, self.env)
+        if allow_variable_horizon is None:
+            allow_variable_horizon = self.pair is not None and not self.pair.fixed_horizon
+            if allow_variable_horizon and verbose:
+                warnings.warn(
+                    f"{self.env_id} has a variable horizon; AIRL-style rewards are biased there "
+                    "(imitation's docs, 'Variable horizon').",
+                    stacklevel=2,
+                )
+        self.tensorboard_log = tensorboard_log
+        self._logger = self._make_logger()
+
+        gen_args.update(generator_kwargs or {})
+        self.generator = generator_class(
+            policy, self.env, policy_kwargs=policy_kwargs, seed=seed, device=device, verbose=0, **gen_args
+        )
+        if not isinstance(self.generator.policy, STOCHASTIC_POLICIES):
+            raise TypeError(
+                f"{self.algo_name} needs a stochastic generator policy to compute log pi(a|s); "
+                f"{type(self.generator.policy).__name__} is not one. Use PPO or SAC."
+            )
+        self.reward_net = self._make_reward_net(dict(reward_net_kwargs or {}))
+        self.trainer: AdversarialTrainer = self._make_trainer(
+            demonstrations=self.demonstrations,
+            demo_batch_size=demo_batch_size,
+            venv=self.env,
+            gen_algo=self.generator,
+            reward_net=self.reward_net,
+            n_disc_updates_per_round=n_disc_updates_per_round,
+            disc_opt_kwargs={"lr": disc_learning_rate},
+            gen_replay_buffer_capacity=gen_replay_buffer_capacity,
+            allow_variable_horizon=allow_variable_horizon,
+            custom_logger=self._logger,
+        )
+
+    # ------------------------------------------------------------------ subclass hooks
+
+    def _check_extra_args(self) -> None:
+        """Validate subclass arguments before anything is built (after the env is)."""
+
+    def _make_reward_net(self, kwargs: dict[str, Any]) -> RewardNet:
+        raise NotImplementedError
+
+    def _make_trainer(self, **kwargs: Any) -> AdversarialTrainer:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ logging
+
+    def _make_logger(self) -> imit_logger.HierarchicalLogger:
+        formats = ["stdout"] if self.verbose else []
+        folder = None
+        if self.tensorboard_log is not None:
+            run = get_latest_run_id(self.tensorboard_log, self.algo_name) + 1
+            folder = os.path.join(self.tensorboard_log, f"{self.algo_name}_{run}")
+            formats += ["csv", "tensorboard"]
+        else:
+            folder = tempfile.mkdtemp(prefix=f"sb3_odirl_{self.algo_name}_")
+        return imit_logger.configure(folder, formats)
+
+    @property
+    def logger(self) -> imit_logger.HierarchicalLogger:
+        """The logger (SB3's, wrapped by imitation's HierarchicalLogger)."""
+        return self._logger
+
+    # ------------------------------------------------------------------ SB3 surface
+
+    @property
+    def policy(self) -> Any:
+        """The generator's policy."""
+        return self.generator.policy
+
+    @property
+    def num_timesteps(self) -> int:
+        """Target env steps taken so far."""
+        return self.generator.num_timesteps
+
+    def get_env(self) -> VecEnv:
+        """The target VecEnv."""
+        return self.env
+
+    def get_vec_normalize_env(self) -> VecNormalize | None:
+        """The VecNormalize wrapper of the target env, if any."""
+        env = self.env
+        while isinstance(env, VecEnv):
+            if isinstance(env, VecNormalize):
+                return env
+            env = getattr(env, "venv", None)
+        return None
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """The generator policy's action (and recurrent state), as SB3's ``predict``."""
+        return self.generator.predict(observation, state, episode_start, deterministic)
+
+    def learn(
+        self: SelfAdversarial,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        progress_bar: bool = False,
+    ) -> SelfAdversarial:
+        """Train for ``total_timesteps`` target env steps (whole generator rounds); return self.
+
+        A round is imitation's: one generator ``learn`` of ``n_steps * n_envs`` steps,
+        then ``n_disc_updates_per_round`` discriminator updates. SB3 callbacks run
+        inside the generator's ``learn``, so they see every target step (an
+        ``EvalCallback`` reports the ground-truth target return).
+        """
+        trainer = self.trainer
+        per_round = trainer.gen_train_timesteps
+        n_rounds = int(total_timesteps) // per_round
+        if n_rounds < 1:
+            raise ValueError(
+                f"total_timesteps={total_timesteps} is less than one generator round ({per_round} "
+                "target steps = n_steps * n_envs); ask for more steps or lower n_steps."
+            )
+        base_callback = trainer.gen_callback
+        user = self._user_callback(callback)
+        if user is not None:
+            trainer.gen_callback = CallbackList([c for c in (base_callback, user) if c is not None])
+        bar = tqdm(total=n_rounds * per_round, desc=self.algo_name, unit="step", disable=not progress_bar)
+        try:
+            # The loop of imitation's AdversarialTrainer.train, without its unconditional
+            # progress bar, and with SB3 callbacks and an optional progress bar instead.
+            for _ in range(n_rounds):
+                trainer.train_gen(per_round)
+                for _ in range(trainer.n_disc_updates_per_round):
+                    with networks.training(trainer.reward_train):
+                        trainer.train_disc()
+                trainer.logger.dump(trainer._global_step)
+                bar.update(per_round)
+        finally:
+            bar.close()
+            trainer.gen_callback = base_callback
+        return self
+
+    @staticmethod
+    def _user_callback(callback: MaybeCallback) -> BaseCallback | None:
+        if callback is None:
+            return None
+        if isinstance(callback, BaseCallback):
+            return callback
+        if callable(callback):
+            return ConvertCallback(callback)
+        return CallbackList(list(callback))
+
+    # ------------------------------------------------------------------ the learned reward
+
+    def reward(
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        next_obs: np.ndarray,
+        dones: np.ndarray | None = None,
+        shaped: bool = True,
+    ) -> np.ndarray:
+        """The learned reward of a batch: ``f(s, a, s')`` (``shaped=True``) or the unshaped reward.
+
+        For AIRL/ODIRL the unshaped reward is ``g`` (state-only ``g(s)`` with the default
+        reward net). Evaluated with the reward net in eval mode, so its input
+        normalization does not update.
+        """
+        dones = np.zeros(len(obs), dtype=bool) if dones is None else dones
+        net = self.trainer.reward_train if shaped else self.trainer.reward_test
+        return net.predict(np.asarray(obs), np.asarray(actions), np.asarray(next_obs), np.asarray(dones))
+
+    # ------------------------------------------------------------------ persistence
+
+    def _extra_state(self) -> dict[str, Any]:
+        """Subclass state to save beyond the generator and reward net."""
+        return {}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`_extra_state` returned."""
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Save generator, reward net, subclass state (e.g. classifiers) and hyperparameters to a zip."""
+        path = pathlib.Path(path)
+        if path.suffix != ".zip":
+            path = path.with_suffix(path.suffix + ".zip") if path.suffix else path.with_suffix(".zip")
+        gen = io.BytesIO()
+        self.generator.save(gen)
+        state = io.BytesIO()
+        th.save(
+            {
+                "reward_net": self.reward_net.state_dict(),
+                "disc_opt": self.trainer._disc_opt.state_dict(),
+                "global_step": self.trainer._global_step,
+                "disc_step": self.trainer._disc_step,
+                "extra": self._extra_state(),
+            },
+            state,
+        )
+        meta = {
+            "class": type(self).__name__,
+            "env_id": self.env_id,
+            "demonstrations": self._demonstrations_ref,
+            "init_kwargs": self._init_kwargs,
+        }
+        tmp = path.with_name(path.name + ".tmp")  # never leave a half-written file in the user's path
+        with zipfile.ZipFile(tmp, "w") as z:
+            z.writestr("generator.zip", gen.getvalue())
+            z.writestr("state.pt", state.getvalue())
+            z.writestr("meta.pkl", cloudpickle.dumps(meta))
+            if self._demonstrations_ref is None:  # in-memory demonstrations: keep them with the model
+                z.writestr("demonstrations.pkl", cloudpickle.dumps(list(self.demonstrations)))
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(
+        cls: type[SelfAdversarial],
+        path: str | os.PathLike,
+        env: str | VecEnv | None = None,
+        device: th.device | str = "auto",
+        **kwargs: Any,
+    ) -> SelfAdversarial:
+        """Load a model saved by :meth:`save`; ``env`` defaults to the saved env id.
+
+        :param kwargs: override saved hyperparameters (e.g. ``verbose``, ``tensorboard_log``).
+        """
+        path = pathlib.Path(path)
+        if not path.is_file() and path.with_suffix(".zip").is_file():
+            path = path.with_suffix(".zip")
+        with zipfile.ZipFile(path) as z:
+            meta = cloudpickle.loads(z.read("meta.pkl"))
+            if meta["class"] != cls.__name__:
+                raise TypeError(f"{path} holds a {meta['class']} model; load it with {meta['class']}.load.")
+            gen_bytes, state_bytes = z.read("generator.zip"), z.read("state.pt")
+            demos = cloudpickle.loads(z.read("demonstrations.pkl")) if "demonstrations.pkl" in z.namelist() else None
+        ref = meta["demonstrations"]
+        if demos is None and ref is not None:
+            demos = None if ref.startswith("bundled:") else ref.split(":", 1)[1]
+        if env is None:
+            if meta["env_id"] is None:
+                raise ValueError(f"{path} was trained on an unregistered env; pass `env=` to load it.")
+            env = meta["env_id"]
+        init_kwargs = {**meta["init_kwargs"], "device": device, **kwargs}
+        model = cls(env=env, demonstrations=demos, **init_kwargs)
+        model.generator.set_parameters(io.BytesIO(gen_bytes), device=device)
+        gen_data = zipfile.ZipFile(io.BytesIO(gen_bytes))
+        state = th.load(io.BytesIO(state_bytes), map_location=model.reward_net.device, weights_only=False)
+        model.reward_net.load_state_dict(state["reward_net"])
+        model.trainer._disc_opt.load_state_dict(state["disc_opt"])
+        model.trainer._global_step, model.trainer._disc_step = state["global_step"], state["disc_step"]
+        model.generator.num_timesteps = _saved_num_timesteps(gen_data)
+        model._load_extra_state(state["extra"])
+        return model
+
+
+def _saved_num_timesteps(generator_zip: zipfile.ZipFile) -> int:
+    """``num_timesteps`` from an SB3 model zip (``set_parameters`` restores only the weights)."""
+    import json
+
+    data = json.loads(generator_zip.read("data").decode())
+    return int(data.get("num_timesteps", 0))
