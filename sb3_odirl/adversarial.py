@@ -92,10 +92,16 @@ def load_demonstrations(demonstrations: Any, env_id: str | None) -> tuple[Sequen
     return list(demonstrations), None
 
 
-def check_demonstrations(demos: Sequence[Trajectory], venv: VecEnv) -> None:
-    """Raise a clear error when demonstrations are empty or do not fit the env's spaces."""
-    if len(demos) == 0 or sum(len(t.acts) for t in demos) == 0:
+def check_demonstrations(demos: Sequence[Trajectory], venv: VecEnv, demo_batch_size: int) -> None:
+    """Raise a clear error when demonstrations are empty, too few, or do not fit the env's spaces."""
+    n_transitions = sum(len(t.acts) for t in demos)
+    if n_transitions == 0:
         raise ValueError("The demonstrations are empty: pass at least one trajectory with at least one transition.")
+    if n_transitions < demo_batch_size:
+        raise ValueError(
+            f"The demonstrations hold {n_transitions} transitions, fewer than demo_batch_size="
+            f"{demo_batch_size}; lower demo_batch_size or pass more demonstrations."
+        )
     obs_shape, act_shape = venv.observation_space.shape, venv.action_space.shape
     first = demos[0]
     if tuple(np.shape(first.obs)[1:]) != tuple(obs_shape):
@@ -183,7 +189,7 @@ class AdversarialAlgorithm:
         self.pair = odirl_envs.pair_of(self.env_id) if self.env_id in odirl_envs.env_ids() else None
         self._check_extra_args()
         self.demonstrations, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id)
-        check_demonstrations(self.demonstrations, self.env)
+        check_demonstrations(self.demonstrations, self.env, demo_batch_size)
         if allow_variable_horizon is None:
             allow_variable_horizon = self.pair is not None and not self.pair.fixed_horizon
             if allow_variable_horizon and verbose:

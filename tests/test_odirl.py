@@ -1,0 +1,226 @@
+"""ODIRL against imitation's AIRL, the DD term's exact effect on the logits, source accounting, API."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import torch as th
+from imitation.algorithms.adversarial.airl import AIRL as ImitationAIRL
+from imitation.data import rollout
+from imitation.data.wrappers import RolloutInfoWrapper
+from imitation.util import networks
+from stable_baselines3 import TD3
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_odirl import AIRL, GAIL, ODIRL, dd_logit_offsets
+
+MAZE = "OdirlPointMaze-target-v0"
+#: A tiny generator and discriminator: a round is 256 target steps.
+TINY = dict(n_steps=256, batch_size=64, n_epochs=2, demo_batch_size=128, n_disc_updates_per_round=2,
+            policy_kwargs=dict(net_arch=[16, 16]), reward_net_kwargs=dict(reward_hid_sizes=(16,),
+            potential_hid_sizes=(16,)))  # fmt: skip
+TINY_DD = dict(classifier_updates_per_round=5, dd_warmup_source=1, dd_warmup_updates=1,
+               classifier_kwargs=dict(hidden_sizes=(16, 16), batch_size=32))  # fmt: skip
+
+
+def record_disc_losses(model) -> list[float]:
+    """Wrap the trainer's train_disc to keep every discriminator loss."""
+    losses: list[float] = []
+    train_disc = model.trainer.train_disc
+
+    def recording(**kwargs):
+        stats = train_disc(**kwargs)
+        losses.append(stats["disc_loss"])
+        return stats
+
+    model.trainer.train_disc = recording
+    return losses
+
+
+def test_alpha_zero_is_exactly_imitation_airl(maze_demos):
+    airl = AIRL("MlpPolicy", MAZE, maze_demos, seed=3, **TINY)
+    assert type(airl.trainer) is ImitationAIRL
+    airl_losses = record_disc_losses(airl)
+    airl.learn(3 * 256)
+    odirl = ODIRL("MlpPolicy", MAZE, maze_demos, seed=3, alpha=0.0, **TINY, **TINY_DD)
+    odirl_losses = record_disc_losses(odirl)
+    odirl.learn(3 * 256)
+    assert len(airl_losses) == 6
+    assert odirl_losses == airl_losses  # bit for bit: ODIRL's own streams leave AIRL's untouched
+    assert odirl.source_steps == 3 * 256 // 30 and odirl.dynamics.n_updates == 15  # and the ODIRL parts did run
+    obs = maze_demos[0].obs[:20]
+    np.testing.assert_array_equal(airl.predict(obs, deterministic=True)[0], odirl.predict(obs, deterministic=True)[0])
+
+
+def test_dd_logit_offsets_by_correction():
+    dd_e, dd_g = th.tensor([-30.0, -1.0, 0.5, 25.0]), th.tensor([2.0, -12.0, 0.0, 4.0])
+    e, g = dd_logit_offsets(dd_e, dd_g, alpha=2.0, correction="paper", dd_clip=10)
+    th.testing.assert_close(e, 2.0 * dd_e)  # the paper's: not clipped
+    th.testing.assert_close(g, th.zeros(4))
+    e, g = dd_logit_offsets(dd_e, dd_g, alpha=2.0, correction="consistent", dd_clip=10)
+    th.testing.assert_close(e, th.tensor([20.0, 2.0, -1.0, -20.0]))
+    th.testing.assert_close(g, th.tensor([-4.0, 20.0, 0.0, -8.0]))
+    e, g = dd_logit_offsets(dd_e, dd_g, alpha=2.0, correction="expert_neg", dd_clip=10)
+    th.testing.assert_close(e, th.tensor([20.0, 2.0, -1.0, -20.0]))
+    th.testing.assert_close(g, th.zeros(4))
+    with pytest.raises(ValueError, match="correction must be one of"):
+        dd_logit_offsets(dd_e, dd_g, 1.0, "both")
+
+
+@pytest.mark.parametrize("correction", ["paper", "consistent", "expert_neg"])
+def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_says(correction, maze_demos):
+    alpha, clip = 3.0, 10.0
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=alpha, correction=correction, dd_clip=clip,
+                  **TINY, **TINY_DD)  # fmt: skip
+    model.learn(256)  # fills the generator buffer and the DD buffers
+    trainer = model.trainer
+
+    def fixed_dd(obs, acts, next_obs):  # a known DD, large enough that the clip matters
+        return 20.0 * np.asarray(obs)[:, 1]
+
+    model.dynamics.dd = fixed_dd
+    assert trainer.dd_active
+    gen = trainer._gen_replay_buffer.sample(trainer.demo_batch_size)
+    gen = {"obs": gen.obs, "acts": gen.acts, "next_obs": gen.next_obs, "dones": gen.dones}
+    expert = trainer._next_expert_batch()
+    n = trainer.demo_batch_size
+    for batch in trainer._make_disc_train_batches(gen_samples=gen, expert_samples=expert):
+        args = (batch["state"], batch["action"], batch["next_state"], batch["done"], batch["log_policy_act_prob"])
+        with th.no_grad(), networks.evaluating(trainer.reward_train):  # RunningNorm must not move between calls
+            logits = trainer.logits_expert_is_high(*args)
+            airl = ImitationAIRL.logits_expert_is_high(trainer, *args)
+        change = (logits - airl).numpy()
+        dd_e = fixed_dd(np.asarray(expert["obs"]), None, None)
+        dd_g = fixed_dd(gen["obs"], None, None)
+        if correction == "paper":
+            expected_e, expected_g = alpha * dd_e, np.zeros(n)
+        elif correction == "consistent":
+            expected_e, expected_g = -alpha * np.clip(dd_e, -clip, clip), -alpha * np.clip(dd_g, -clip, clip)
+        else:
+            expected_e, expected_g = -alpha * np.clip(dd_e, -clip, clip), np.zeros(n)
+        np.testing.assert_allclose(change[:n], expected_e, rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(change[n:], expected_g, rtol=1e-5, atol=1e-4)
+        assert batch["labels_expert_is_one"][:n].all() and not batch["labels_expert_is_one"][n:].any()
+    # Outside a discriminator step the logits are AIRL's.
+    with th.no_grad(), networks.evaluating(trainer.reward_train):
+        th.testing.assert_close(
+            trainer.logits_expert_is_high(*args), ImitationAIRL.logits_expert_is_high(trainer, *args)
+        )
+
+
+def test_dd_stays_off_during_warm_up(maze_demos):
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, **TINY,
+                  **{**TINY_DD, "dd_warmup_source": 10_000})  # fmt: skip
+    model.learn(512)
+    assert model.dynamics.n_updates > 0 and not model.trainer.dd_active
+    e, g = model.trainer._offsets(model.trainer._next_expert_batch(), {"obs": np.zeros((4, 4))})
+    assert not e.any() and not g.any()
+
+
+def test_source_steps_follow_the_ratio_and_respect_the_budget(maze_demos):
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, source_ratio=7, **TINY, **TINY_DD)
+    for rounds in (1, 2, 3):
+        model.learn(256)
+        assert model.num_timesteps == 256 * rounds
+        assert model.source_steps == (256 * rounds) // 7
+        assert model.dynamics.n_source == model.source_steps
+        assert model.dynamics.n_target == model.num_timesteps
+    capped = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, source_ratio=2, source_budget=300, **TINY, **TINY_DD)
+    capped.learn(3 * 256)
+    assert capped.source_steps == 300 and capped.dynamics.n_source == 300  # 128, 256, then capped at 300
+    assert capped.num_timesteps == 768  # training went on
+
+
+def test_pair_defaults_source_env_ratio_and_demonstrations(maze_demos):
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, **TINY, **TINY_DD)
+    assert model.source_ratio == 30  # the paper's r for PointMaze
+    assert model.source_env.get_attr("spec")[0].id == "OdirlPointMaze-source-v0"
+
+
+def test_save_load_round_trip_in_a_fresh_process(tmp_path, maze_demos):
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=1, alpha=1.0, correction="consistent", **TINY, **TINY_DD)
+    model.learn(512)
+    path = tmp_path / "odirl.zip"
+    model.save(path)
+    obs = maze_demos[0].obs[:30]
+    acts, next_obs = maze_demos[0].acts[:30], maze_demos[0].obs[1:31]
+    np.save(tmp_path / "batch.npy", np.concatenate([obs, acts, next_obs], axis=1))
+    code = textwrap.dedent(f"""
+        import numpy as np
+        from sb3_odirl import ODIRL
+        model = ODIRL.load({str(path)!r})
+        b = np.load({str(tmp_path / "batch.npy")!r})
+        obs, acts, nxt = b[:, :4], b[:, 4:6], b[:, 6:]
+        np.save({str(tmp_path / "out.npy")!r}, np.concatenate([model.predict(obs, deterministic=True)[0],
+                model.reward(obs, acts, nxt)[:, None], model.reward(obs, acts, nxt, shaped=False)[:, None],
+                model.dynamics.dd(obs, acts, nxt)[:, None]], axis=1))
+        print(model.num_timesteps, model.source_steps, model.trainer.correction, model.trainer.alpha)
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["512", str(512 // 30), "consistent", "1.0"]
+    fresh = np.load(tmp_path / "out.npy")
+    np.testing.assert_allclose(fresh[:, :2], model.predict(obs, deterministic=True)[0], rtol=1e-6)
+    np.testing.assert_allclose(fresh[:, 2], model.reward(obs, acts, next_obs), rtol=1e-6)
+    np.testing.assert_allclose(fresh[:, 3], model.reward(obs, acts, next_obs, shaped=False), rtol=1e-6)
+    np.testing.assert_allclose(fresh[:, 4], model.dynamics.dd(obs, acts, next_obs), rtol=1e-6)
+    # A loaded model trains on.
+    again = ODIRL.load(path)
+    again.learn(256)
+    assert again.num_timesteps == 768
+    with pytest.raises(TypeError, match="holds a ODIRL model"):
+        AIRL.load(path)
+
+
+def random_demos(env_id: str, min_timesteps: int = 200):
+    venv = make_vec_env(env_id, n_envs=1, seed=0, wrapper_class=RolloutInfoWrapper)
+    until = rollout.make_sample_until(min_timesteps=min_timesteps, min_episodes=1)
+    trajs = rollout.rollout(None, venv, until, rng=np.random.default_rng(0))
+    venv.close()
+    return trajs
+
+
+@pytest.mark.parametrize("target", ["OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0", MAZE])
+@pytest.mark.parametrize("cls", [ODIRL, AIRL, GAIL])
+def test_smoke_learn_on_every_pair(cls, target):
+    source = target.replace("-target-", "-source-")
+    demos = random_demos(source)
+    extra = TINY_DD if cls is ODIRL else {}
+    settings = {**TINY, "n_steps": 128, "demo_batch_size": 64}
+    if cls is GAIL:  # an unshaped reward net: one MLP
+        settings["reward_net_kwargs"] = dict(hid_sizes=(16,))
+    model = cls("MlpPolicy", target, demos, seed=0, **settings, **extra)
+    model.learn(256)
+    assert model.num_timesteps == 256
+    action, _ = model.predict(demos[0].obs[:3])
+    assert action.shape == (3, *model.env.action_space.shape)
+
+
+def test_bad_input_fails_before_training(maze_demos):
+    cheetah_demos = random_demos("OdirlHalfCheetah-source-v0")
+    with pytest.raises(ValueError, match="observation_spaces differ"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, source_env="OdirlHalfCheetah-source-v0", **TINY)
+    with pytest.raises(ValueError, match=r"Demonstration observations have shape \(17,\), the env's are \(4,\)"):
+        ODIRL("MlpPolicy", MAZE, cheetah_demos, **TINY)
+    with pytest.raises(ValueError, match="hold 1200 transitions, fewer than demo_batch_size=2048"):
+        AIRL("MlpPolicy", MAZE, maze_demos, demo_batch_size=2048)
+    with pytest.raises(ValueError, match="demonstrations are empty"):
+        AIRL("MlpPolicy", MAZE, [], **TINY)
+    with pytest.raises(ValueError, match="alpha must be >= 0"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, alpha=-1.0)
+    with pytest.raises(ValueError, match="source_ratio must be >= 1"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, source_ratio=0.5)
+    with pytest.raises(ValueError, match="correction must be one of"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, correction="flipped")
+    with pytest.raises(TypeError, match=r"needs a stochastic generator policy.*TD3Policy"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, generator_class=TD3, **TINY_DD)
+    with pytest.raises(ValueError, match=r"Unknown env id 'OdirlHopper-target-v0'.*OdirlPointMaze-source-v0"):
+        ODIRL("MlpPolicy", "OdirlHopper-target-v0", maze_demos)
+    with pytest.raises(ValueError, match="less than one generator round"):
+        AIRL("MlpPolicy", MAZE, maze_demos, **TINY).learn(100)
+    with pytest.raises(FileNotFoundError, match="No demonstrations at"):
+        AIRL("MlpPolicy", MAZE, "/nonexistent/demos", **TINY)
