@@ -46,6 +46,8 @@ from sb3_odirl.dynamics import DynamicsDifference
 
 Correction = Literal["paper", "consistent", "expert_neg"]
 CORRECTIONS: tuple[str, ...] = ("paper", "consistent", "expert_neg")
+#: Default alpha per correction: the paper's code uses 100; the variants are meant for 1.
+DEFAULT_ALPHA = {"paper": 100.0, "consistent": 1.0, "expert_neg": 1.0}
 
 
 def dd_logit_offsets(
@@ -325,7 +327,7 @@ class ODIRL(AIRLFacade):
     are the pair's unless given.
 
     :param source_env: the source domain (id or one-env VecEnv); default the pair's source.
-    :param alpha: scale of DD (the paper's code: 100; the variants are meant for 1).
+    :param alpha: scale of DD; default 100 for ``"paper"`` (the paper's code) and 1 for the variants.
     :param correction: ``"paper"`` (default), ``"consistent"`` or ``"expert_neg"``; see
         :func:`dd_logit_offsets`.
     :param dd_clip: clip of DD in the variants.
@@ -350,7 +352,7 @@ class ODIRL(AIRLFacade):
         demonstrations: Any = None,
         *,
         source_env: Any = None,
-        alpha: float = 100.0,
+        alpha: float | None = None,
         correction: Correction = "paper",
         dd_clip: float = 10.0,
         source_ratio: float | None = None,
@@ -362,6 +364,9 @@ class ODIRL(AIRLFacade):
         **kwargs: Any,
     ) -> None:
         # Check what can be checked before anything is built.
+        if correction not in CORRECTIONS:
+            raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}.")
+        alpha = DEFAULT_ALPHA[correction] if alpha is None else alpha
         validate_odirl_args(alpha, correction, dd_clip, source_ratio or 1, source_budget, classifier_updates_per_round)
         self.odirl_kwargs = dict(
             alpha=alpha,

@@ -12,7 +12,9 @@ import yaml
 CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "zoo_configs"
 
 # Keys whose string values rl_zoo3 evaluates as Python expressions (exp_manager.py).
-_EVALUATED_KEYS = ("policy_kwargs", "replay_buffer_kwargs")
+_EVALUATED_KEYS = ("policy_kwargs", "replay_buffer_kwargs", "classifier_kwargs", "reward_net_kwargs")
+#: Our own key: take another algorithm's entry for the same env id, then override it.
+INHERIT_KEY = "inherit"
 # Keys that describe the run rather than the algorithm's constructor.
 RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack")
 
@@ -39,12 +41,23 @@ def load_hyperparams(algo: str, env_id: str, path: str | pathlib.Path | None = N
     if env_id not in table:
         raise KeyError(f"{path} has no entry for {env_id!r}; its entries: {', '.join(table)}.")
     params = dict(table[env_id])
+    parent = params.pop(INHERIT_KEY, None)
+    if parent is not None:
+        params = {**load_hyperparams(parent, env_id, path.with_name(f"{parent}.yml")), **params}
     for key in _EVALUATED_KEYS:
         if isinstance(params.get(key), str):
             # Same convention as rl_zoo3: these keys hold Python expressions such as
             # "dict(net_arch=[256, 256], activation_fn=nn.Tanh)".
             params[key] = eval(params[key], {"__builtins__": {}}, {"dict": dict, "nn": th.nn, "th": th})
     return params
+
+
+def model_kwargs(algo: str, env_id: str, path: str | pathlib.Path | None = None) -> tuple[int, str, dict[str, Any]]:
+    """``(n_timesteps, policy, constructor kwargs)`` of one of our algorithms from its YAML entry."""
+    run, kwargs = split_run_keys(load_hyperparams(algo, env_id, path))
+    if "n_envs" in run:
+        kwargs["n_envs"] = int(run["n_envs"])
+    return int(run["n_timesteps"]), run.get("policy", "MlpPolicy"), kwargs
 
 
 def split_run_keys(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

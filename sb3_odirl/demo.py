@@ -1,0 +1,198 @@
+"""``make demo``: AIRL and ODIRL side by side on OdirlPointMaze, the paper's Figure 3.
+
+Trains plain AIRL, ODIRL in the paper's form and ODIRL with a variant correction,
+from the bundled demonstrations, with the same seed and target budget (their
+settings: ``zoo_configs/airl.yml`` and ``zoo_configs/odirl.yml``), evaluates each in
+the target at several points of training, prints a table beside the expert executed
+in the target, and draws the learned state-only reward g(s) of each method over the
+maze with its policy's target trajectories.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import pathlib
+import time
+from typing import Any
+
+import numpy as np
+
+import odirl_envs
+
+ENV_ID = "OdirlPointMaze-target-v0"
+#: The methods of the demo: (label, algo, overrides of the algo's YAML entry).
+METHODS: dict[str, tuple[str, dict[str, Any]]] = {
+    "AIRL": ("airl", {}),
+    "ODIRL (paper)": ("odirl", {}),
+    "ODIRL (consistent)": ("odirl", {"correction": "consistent", "alpha": None}),  # alpha: the variant's default
+    "ODIRL (expert_neg)": ("odirl", {"correction": "expert_neg", "alpha": None}),
+}
+#: What ``make demo`` runs: the baseline, the paper's form and the variant chosen on tuning seeds (README).
+DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
+
+
+def train_and_evaluate(
+    label: str, seed: int, n_timesteps: int | None, n_evals: int, n_episodes: int, out_dir: str
+) -> dict[str, Any]:
+    """Train one method; evaluate it in the target ``n_evals`` times during training. Runs in a worker."""
+    import torch as th
+
+    from sb3_odirl import AIRL, ODIRL
+    from sb3_odirl.evaluation import evaluate
+    from sb3_odirl.zoo_config import model_kwargs
+
+    th.set_num_threads(1)
+    algo, overrides = METHODS[label]
+    budget, policy, kwargs = model_kwargs(algo, ENV_ID)
+    kwargs.update({k: v for k, v in overrides.items()})
+    if kwargs.get("alpha", 0) is None:
+        kwargs.pop("alpha")
+    budget = n_timesteps or budget
+    cls = {"airl": AIRL, "odirl": ODIRL}[algo]
+    started = time.time()
+    model = cls(policy, ENV_ID, seed=seed, **kwargs)
+    per_round = model.trainer.gen_train_timesteps
+    rounds = budget // per_round
+    points = sorted({max(1, round(rounds * (i + 1) / n_evals)) for i in range(n_evals)})
+    history, done = [], 0
+    for point in points:
+        model.learn((point - done) * per_round)
+        done = point
+        result = evaluate(model, ENV_ID, n_episodes)
+        history.append({"target_steps": model.num_timesteps, **result.summary()})
+    train_s = time.time() - started
+    tag = label.replace(" ", "_").replace("(", "").replace(")", "")
+    model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
+    return {
+        "label": label,
+        "seed": seed,
+        "history": history,
+        "final": history[-1],
+        "xy": result.xy,
+        "reward_grid": reward_grid(model),
+        "source_steps": getattr(model, "source_steps", 0),
+        "wall_s": round(train_s, 1),
+    }
+
+
+def reward_grid(model: Any, resolution: int = 60) -> dict[str, Any]:
+    """g(s) at zero velocity over the maze (reward net in eval mode; walls included)."""
+    env = model.env.envs[0].unwrapped
+    maze = env.maze
+    half_w, half_h = maze.map_width / 2 * maze.maze_size_scaling, maze.map_length / 2 * maze.maze_size_scaling
+    xs, ys = np.linspace(-half_w, half_w, resolution), np.linspace(-half_h, half_h, resolution)
+    gx, gy = np.meshgrid(xs, ys)
+    obs = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size), np.zeros(gx.size)], axis=1)
+    acts = np.zeros((len(obs), *model.env.action_space.shape))
+    g = model.reward(obs, acts, obs, shaped=False).reshape(gx.shape)
+    return {"x": xs, "y": ys, "g": g}
+
+
+def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
+    """One panel per method: g(s) heatmap, the target's walls, the source-only gap, trajectories."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from odirl_envs.point_maze import SOURCE_MAP, TARGET_MAP
+
+    fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), squeeze=False)
+    rows, cols = len(TARGET_MAP), len(TARGET_MAP[0])
+    for ax, res in zip(axes[0], results, strict=True):
+        grid = res["reward_grid"]
+        extent = (grid["x"][0], grid["x"][-1], grid["y"][0], grid["y"][-1])
+        im = ax.imshow(grid["g"], origin="lower", extent=extent, cmap="viridis")
+        fig.colorbar(im, ax=ax, fraction=0.046, label="g(s)")
+        for i in range(rows):
+            for j in range(cols):
+                x0, y0 = j - cols / 2, rows / 2 - i - 1
+                if TARGET_MAP[i][j] == 1:
+                    extra = SOURCE_MAP[i][j] != 1  # wall only in the target: the closed gap
+                    ax.add_patch(
+                        Rectangle(
+                            (x0, y0),
+                            1,
+                            1,
+                            facecolor="red" if extra else "dimgray",
+                            alpha=0.45 if extra else 0.85,
+                            edgecolor="none",
+                        )
+                    )
+        for xy in res["xy"]:
+            ax.plot(xy[:, 0], xy[:, 1], color="white", lw=0.8, alpha=0.7)
+            ax.plot(*xy[-1], "o", color="orange", ms=3)
+        ax.plot(-1.5, -1.0, "*", color="lime", ms=12)
+        f = res["final"]
+        ax.set_title(f"{res['label']}\nreached {f['reached_rate']:.2f}, return {f['return_mean']:.0f}", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(f"{ENV_ID}: learned g(s) (red: the source's gap, closed in the target), target trajectories")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def table(results: list[dict[str, Any]], expert: dict[str, Any]) -> str:
+    """The comparison table, with the expert executed in the target."""
+    lines = [
+        "| method | seed | reached goal (any step) | success (final step) | ground-truth return | source steps | at target steps |",  # noqa: E501
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        f = r["final"]
+        lines.append(
+            f"| {r['label']} | {r['seed']} | {f['reached_rate']:.2f} | {f['success_rate']:.2f} | "
+            f"{f['return_mean']:.1f} ± {f['return_std']:.1f} | {r['source_steps']} | {f['target_steps']} |"
+        )
+    lines.append(
+        f"| expert (source-trained) in target | - | {expert['reached_rate']:.2f} | "
+        f"{expert['success_rate']:.2f} | {expert['return_mean']:.1f} ± {expert['return_std']:.1f} | - | - |"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m sb3_odirl.demo [--seed S] [--n-timesteps N]``."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.demo", description=__doc__)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="target steps per method (default: YAML)")
+    parser.add_argument("--methods", nargs="*", default=list(DEMO_METHODS), choices=list(METHODS))
+    parser.add_argument("--evals", type=int, default=4, help="evaluations during training")
+    parser.add_argument("--episodes", type=int, default=20, help="evaluation episodes")
+    parser.add_argument("--out", default="runs/demo")
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    args = parser.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    jobs = [(label, args.seed, args.n_timesteps, args.evals, args.episodes, str(out)) for label in args.methods]
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        results = pool.starmap(train_and_evaluate, jobs)
+    expert = odirl_envs.load_stats("OdirlPointMaze")["target"]
+    print(table(results, expert))
+    print("\nDuring training (reached goal at any step / return):")
+    for r in results:
+        print(
+            f"  {r['label']:<20}",
+            "  ".join(f"{h['target_steps']}: {h['reached_rate']:.2f}/{h['return_mean']:.0f}" for h in r["history"]),
+        )
+    figure = out / f"reward_maps_seed{args.seed}.png"
+    draw(results, figure)
+    summary = {
+        "seed": args.seed,
+        "wall_s": round(time.time() - started, 1),
+        "figure": str(figure),
+        "results": [{k: v for k, v in r.items() if k not in ("xy", "reward_grid")} for r in results],
+    }
+    (out / f"results_seed{args.seed}.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"\nFigure: {figure}   ({summary['wall_s']:.0f} s in all)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""Evaluate trained policies in a domain by its ground truth: return, and for mazes, success."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """Ground-truth results of ``n`` episodes.
+
+    :param returns: ground-truth return per episode.
+    :param reached: whether ``info["is_success"]`` was true at any step (None where undefined).
+    :param final_success: ``info["is_success"]`` at the last step (None where undefined).
+    :param xy: per episode, the (T+1, 2) positions (the first two observation entries) for plots.
+    """
+
+    returns: np.ndarray
+    reached: np.ndarray | None
+    final_success: np.ndarray | None
+    xy: list[np.ndarray]
+
+    def summary(self) -> dict[str, float]:
+        """Means over episodes (return std too)."""
+        out = {
+            "return_mean": float(self.returns.mean()),
+            "return_std": float(self.returns.std()),
+            "episodes": len(self.returns),
+        }
+        if self.reached is not None:
+            out["reached_rate"] = float(self.reached.mean())
+            out["success_rate"] = float(self.final_success.mean())
+        return out
+
+
+def evaluate(
+    model: Any, env_id: str, n_episodes: int = 20, seed: int = 10_000, deterministic: bool = True
+) -> Evaluation:
+    """Run ``model.predict`` for ``n_episodes`` episodes of ``env_id`` (seeded ``seed``, ``seed + 1``, ...)."""
+    env = gym.make(env_id)
+    returns, reached, final, paths = [], [], [], []
+    has_success = None
+    try:
+        for episode in range(n_episodes):
+            obs, info = env.reset(seed=seed + episode)
+            ret, hit, xy = 0.0, False, [np.asarray(obs[:2])]
+            done = False
+            while not done:
+                action, _ = model.predict(obs, deterministic=deterministic)
+                obs, reward, terminated, truncated, info = env.step(action)
+                ret += float(reward)
+                has_success = "is_success" in info
+                hit |= bool(info.get("is_success", False))
+                xy.append(np.asarray(obs[:2]))
+                done = terminated or truncated
+            returns.append(ret)
+            reached.append(hit)
+            final.append(bool(info.get("is_success", False)))
+            paths.append(np.stack(xy))
+    finally:
+        env.close()
+    return Evaluation(
+        np.array(returns), np.array(reached) if has_success else None, np.array(final) if has_success else None, paths
+    )

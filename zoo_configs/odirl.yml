@@ -1,0 +1,13 @@
+# ODIRL, trained in each pair's TARGET on the source's bundled demonstrations.
+# rl-zoo format, keyed by env id. `inherit: airl` takes that env's entry of airl.yml
+# (generator, discriminator, budget) and adds ODIRL's own keys below it.
+
+OdirlPointMaze-target-v0:
+  inherit: airl
+  alpha: 100.0                        # the paper's code
+  correction: paper                   # Eq. (discriminator2); see README for the variants
+  source_ratio: 30                    # the paper's r for PointMaze
+  classifier_updates_per_round: 100   # the paper's code: 100 classifier steps per iteration
+  dd_warmup_source: 256
+  dd_warmup_updates: 100
+  classifier_kwargs: "dict(hidden_sizes=[256, 256], learning_rate=3e-4, input_noise=0.1, batch_size=256)"
