@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # Tests are small; two workers match the 2-core reference machine.
 PYTEST_ARGS ?= -n 2
 
-.PHONY: install test lint format clean
+.PHONY: install test lint format clean demo
 
 install: $(STAMP)
 
@@ -22,6 +22,10 @@ $(STAMP): setup.cfg pyproject.toml constraints.txt
 
 test: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS) tests
+
+# AIRL vs ODIRL (paper's form and a variant) on OdirlPointMaze; table + runs/demo/*.png.
+demo: $(STAMP)
+	$(PY) -m sb3_odirl.demo
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -20,11 +20,21 @@ from sb3_odirl import AIRL, GAIL, ODIRL, dd_logit_offsets
 
 MAZE = "OdirlPointMaze-target-v0"
 #: A tiny generator and discriminator: a round is 256 target steps.
-TINY = dict(n_steps=256, batch_size=64, n_epochs=2, demo_batch_size=128, n_disc_updates_per_round=2,
-            policy_kwargs=dict(net_arch=[16, 16]), reward_net_kwargs=dict(reward_hid_sizes=(16,),
-            potential_hid_sizes=(16,)))  # fmt: skip
-TINY_DD = dict(classifier_updates_per_round=5, dd_warmup_source=1, dd_warmup_updates=1,
-               classifier_kwargs=dict(hidden_sizes=(16, 16), batch_size=32))  # fmt: skip
+TINY = dict(
+    n_steps=256,
+    batch_size=64,
+    n_epochs=2,
+    demo_batch_size=128,
+    n_disc_updates_per_round=2,
+    policy_kwargs=dict(net_arch=[16, 16]),
+    reward_net_kwargs=dict(reward_hid_sizes=(16,), potential_hid_sizes=(16,)),
+)
+TINY_DD = dict(
+    classifier_updates_per_round=5,
+    dd_warmup_source=1,
+    dd_warmup_updates=1,
+    classifier_kwargs=dict(hidden_sizes=(16, 16), batch_size=32),
+)
 
 
 def record_disc_losses(model) -> list[float]:
@@ -74,8 +84,9 @@ def test_dd_logit_offsets_by_correction():
 @pytest.mark.parametrize("correction", ["paper", "consistent", "expert_neg"])
 def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_says(correction, maze_demos):
     alpha, clip = 3.0, 10.0
-    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=alpha, correction=correction, dd_clip=clip,
-                  **TINY, **TINY_DD)  # fmt: skip
+    model = ODIRL(
+        "MlpPolicy", MAZE, maze_demos, seed=0, alpha=alpha, correction=correction, dd_clip=clip, **TINY, **TINY_DD
+    )
     model.learn(256)  # fills the generator buffer and the DD buffers
     trainer = model.trainer
 
@@ -113,8 +124,7 @@ def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_say
 
 
 def test_dd_stays_off_during_warm_up(maze_demos):
-    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, **TINY,
-                  **{**TINY_DD, "dd_warmup_source": 10_000})  # fmt: skip
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, **TINY, **{**TINY_DD, "dd_warmup_source": 10_000})
     model.learn(512)
     assert model.dynamics.n_updates > 0 and not model.trainer.dd_active
     e, g = model.trainer._offsets(model.trainer._next_expert_batch(), {"obs": np.zeros((4, 4))})

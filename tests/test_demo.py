@@ -1,0 +1,62 @@
+"""The demo end to end on a tiny budget, and the facade with nothing but an env id."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from sb3_odirl import ODIRL
+from sb3_odirl.demo import main, reward_grid
+
+
+def test_odirl_needs_nothing_but_the_target_id():
+    model = ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", seed=0, n_steps=256, policy_kwargs=dict(net_arch=[8]))
+    assert len(model.demonstrations) == 50  # the pair's bundled demonstrations
+    assert model.source_env.get_attr("spec")[0].id == "OdirlPointMaze-source-v0"
+    assert model.trainer.alpha == 100.0 and model.trainer.correction == "paper"  # the paper's defaults
+    assert ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", correction="consistent", n_steps=256).trainer.alpha == 1.0
+    assert model.learn(256) is model and model.num_timesteps == 256
+
+
+def test_demo_prints_the_table_and_draws_the_figure(tmp_path, capsys):
+    main(
+        [
+            "-n",
+            "2048",
+            "--evals",
+            "1",
+            "--episodes",
+            "2",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--methods",
+            "AIRL",
+            "ODIRL (consistent)",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert "| AIRL | 0 |" in out and "| ODIRL (consistent) | 0 |" in out
+    assert "| expert (source-trained) in target |" in out
+    assert (tmp_path / "reward_maps_seed0.png").stat().st_size > 10_000
+    results = json.loads((tmp_path / "results_seed0.json").read_text())
+    assert [r["label"] for r in results["results"]] == ["AIRL", "ODIRL (consistent)"]
+    assert results["results"][1]["source_steps"] == 2048 // 30
+
+
+def test_reward_grid_is_state_only_and_leaves_the_normalization_alone():
+    model = ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", seed=0, n_steps=256, policy_kwargs=dict(net_arch=[8]))
+    model.learn(256)
+    norm = model.reward_net.base.mlp.normalize_input  # RunningNorm of g's input
+    before = {k: v.clone() for k, v in norm.state_dict().items()}
+    grid = reward_grid(model, resolution=10)
+    assert grid["g"].shape == (10, 10) and np.isfinite(grid["g"]).all()
+    for k, v in norm.state_dict().items():
+        assert (v == before[k]).all(), k
+    # State-only: g does not depend on the action.
+    obs = np.zeros((3, 4))
+    g1 = model.reward(obs, np.zeros((3, 2)), obs, shaped=False)
+    g2 = model.reward(obs, np.ones((3, 2)), obs, shaped=False)
+    np.testing.assert_array_equal(g1, g2)
