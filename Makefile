@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # Tests are small; two workers match the 2-core reference machine.
 PYTEST_ARGS ?= -n 2
 
-.PHONY: install test lint format clean demo
+.PHONY: install test lint format clean demo bench-speed
 
 install: $(STAMP)
 
@@ -26,6 +26,10 @@ test: $(STAMP)
 # AIRL vs ODIRL (paper's form and a variant) on OdirlPointMaze; table + runs/demo/*.png.
 demo: $(STAMP)
 	$(PY) -m sb3_odirl.demo
+
+# Wall time per target step of PPO, AIRL and ODIRL on every pair; writes benchmarks/speed.json.
+bench-speed: $(STAMP)
+	$(PY) -m sb3_odirl.benchmark.speed
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

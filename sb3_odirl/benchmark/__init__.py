@@ -1,0 +1,1 @@
+"""Benchmarks: scripts that measure and write results with their provenance (never timed tests)."""

@@ -1,0 +1,246 @@
+"""Speed of ODIRL against AIRL and PPO, and the classifier schedule's cost against DD quality.
+
+``python -m sb3_odirl.benchmark.speed`` (``make bench-speed``) times, on each pair and
+with the same generator settings (``zoo_configs/airl.yml`` where the pair has an
+entry, the AIRL facade's defaults otherwise):
+
+- PPO on the ground-truth reward (the oracle, no discriminator);
+- imitation's AIRL;
+- ODIRL at the paper's source ratio, with the paper's 100 classifier updates per
+  round and with each cheaper schedule of ``--schedules``;
+
+and splits each run's wall time into simulation (target and source env steps),
+discriminator, classifiers, PPO updates and the rest (mostly policy inference).
+It also measures, on the analytic linear-Gaussian pair of ``tests/test_dynamics.py``
+with data arriving as in ODIRL, how many rounds each schedule needs before DD
+correlates with the truth at 0.9. Results go to a JSON with provenance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import pathlib
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+import odirl_envs
+from sb3_odirl import AIRL, ODIRL
+from sb3_odirl.demos import provenance
+from sb3_odirl.dynamics import DynamicsDifference
+from sb3_odirl.zoo_config import config_path, model_kwargs
+
+
+class Timers:
+    """Accumulated wall time per named part."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = defaultdict(float)
+
+    @contextlib.contextmanager
+    def part(self, name: str) -> Iterator[None]:
+        """Time the enclosed block under ``name``."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - start
+
+    def wrap(self, obj: Any, method: str, name: str) -> None:
+        """Time every call of ``obj.method`` under ``name``."""
+        original: Callable = getattr(obj, method)
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            with self.part(name):
+                return original(*args, **kwargs)
+
+        setattr(obj, method, timed)
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """Counts the time a VecEnv spends stepping and resetting (the simulation)."""
+
+    def __init__(self, venv: VecEnv, timers: Timers, name: str = "simulation") -> None:
+        super().__init__(venv)
+        self.timers, self.name = timers, name
+
+    def reset(self) -> Any:
+        """Timed reset."""
+        with self.timers.part(self.name):
+            return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        """Timed step."""
+        with self.timers.part(self.name):
+            return self.venv.step_wait()
+
+
+def generator_settings(pair: odirl_envs.EnvPair) -> tuple[str, dict[str, Any]]:
+    """Policy and shared generator/discriminator kwargs for a pair (its AIRL entry, if any)."""
+    try:
+        _, policy, kwargs = model_kwargs("airl", pair.target_id)
+    except KeyError:
+        policy, kwargs = "MlpPolicy", {"n_envs": 8, "n_steps": 256}
+    return policy, kwargs
+
+
+def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[str, Any], seed: int) -> dict[str, Any]:
+    """Train one method for ``rounds`` generator rounds; return its timing breakdown."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    policy, kwargs = generator_settings(pair)
+    timers = Timers()
+    n_envs = kwargs.pop("n_envs", 1)
+    env = TimedVecEnv(make_vec_env(pair.target_id, n_envs=n_envs, seed=seed), timers)
+    if method == "PPO":
+        gen_keys = (
+            "learning_rate",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "gamma",
+            "gae_lambda",
+            "ent_coef",
+            "policy_kwargs",
+        )
+        model: Any = PPO(policy, env, seed=seed, **{k: v for k, v in kwargs.items() if k in gen_keys})
+        timers.wrap(model, "train", "ppo_update")
+        per_round = model.n_steps * n_envs
+        start = time.perf_counter()
+        model.learn(rounds * per_round)
+    else:
+        cls = ODIRL if method.startswith("ODIRL") else AIRL
+        if cls is ODIRL:
+            kwargs["source_env"] = TimedVecEnv(make_vec_env(pair.source_id, n_envs=1, seed=seed + 1), timers)
+            kwargs["source_ratio"] = pair.source_ratio
+        model = cls(policy, env, demonstrations=_demos(pair), seed=seed, **kwargs, **extra)
+        timers.wrap(model.generator, "train", "ppo_update")
+        timers.wrap(model.trainer, "train_disc", "discriminator")
+        if cls is ODIRL:
+            timers.wrap(model.trainer, "train_classifiers", "classifiers")
+        per_round = model.trainer.gen_train_timesteps
+        start = time.perf_counter()
+        model.learn(rounds * per_round)
+    wall = time.perf_counter() - start
+    steps = rounds * per_round
+    parts = dict(timers.seconds)
+    parts["other"] = wall - sum(parts.values())
+    return {
+        "method": method,
+        "pair": pair.name,
+        "target_steps": steps,
+        "wall_s": round(wall, 3),
+        "steps_per_s": round(steps / wall, 1),
+        "us_per_target_step": round(1e6 * wall / steps, 1),
+        "share": {k: round(v / wall, 4) for k, v in sorted(parts.items())},
+        "settings": extra,
+        "source_steps": getattr(model, "source_steps", 0),
+    }
+
+
+def _demos(pair: odirl_envs.EnvPair) -> Any:
+    try:
+        return odirl_envs.load_demonstrations(pair.name)
+    except odirl_envs.BundledDataError:  # no bundle yet: random source demonstrations (timing only)
+        from imitation.data import rollout
+        from imitation.data.wrappers import RolloutInfoWrapper
+        from stable_baselines3.common.env_util import make_vec_env
+
+        venv = make_vec_env(pair.source_id, n_envs=1, seed=0, wrapper_class=RolloutInfoWrapper)
+        until = rollout.make_sample_until(min_timesteps=4096, min_episodes=1)
+        return rollout.rollout(None, venv, until, rng=np.random.default_rng(0))
+
+
+def dd_quality_by_schedule(
+    updates_per_round: int, rounds: int, source_ratio: int, per_round: int, seed: int = 0
+) -> dict[str, Any]:
+    """Rounds until DD correlates at >= 0.9 with the analytic DD when data arrives as in ODIRL.
+
+    The pair is ``tests/test_dynamics.py``'s: s' = s + B a + 0.5 eps, B differs between domains.
+    """
+    b_source, b_target, sigma = np.eye(2), np.array([[0.5, 0.0], [0.0, 1.5]]), 0.5
+    rng = np.random.default_rng(seed)
+
+    def data(b: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
+        s, a = rng.normal(size=(n, 2)), rng.uniform(-1, 1, size=(n, 2))
+        return s, a, s + a @ b.T + sigma * rng.normal(size=(n, 2))
+
+    test = [np.concatenate(p) for p in zip(data(b_source, 2000), data(b_target, 2000), strict=True)]
+
+    def log_p(b: np.ndarray) -> np.ndarray:
+        return -0.5 * np.sum((test[2] - test[0] - test[1] @ b.T) ** 2, axis=1) / sigma**2
+
+    truth = log_p(b_target) - log_p(b_source)
+    est = DynamicsDifference(spaces.Box(-np.inf, np.inf, (2,)), spaces.Box(-1, 1, (2,)), seed=seed)
+    curve, first, started = [], None, time.perf_counter()
+    for r in range(1, rounds + 1):
+        est.add_target(*data(b_target, per_round))
+        est.add_source(*data(b_source, max(1, per_round // source_ratio)))
+        est.train(updates_per_round)
+        corr = float(np.corrcoef(truth, est.dd(*test))[0, 1])
+        curve.append(round(corr, 3))
+        if first is None and corr >= 0.9:
+            first = r
+    return {
+        "updates_per_round": updates_per_round,
+        "rounds_to_corr_0.9": first,
+        "corr_by_round": curve,
+        "classifier_s_per_round": round((time.perf_counter() - started) / rounds, 4),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m sb3_odirl.benchmark.speed [--pairs ...] [--rounds N] [--out F]``."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.speed", description=__doc__)
+    parser.add_argument("--pairs", nargs="*", default=list(odirl_envs.PAIRS))
+    parser.add_argument("--rounds", type=int, default=6, help="generator rounds timed per method")
+    parser.add_argument("--schedules", type=int, nargs="*", default=[10], help="cheaper classifier updates/round")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="benchmarks/speed.json")
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    started = time.time()
+    runs = []
+    for name in args.pairs:
+        pair = odirl_envs.PAIRS[name]
+        methods = [("PPO", {}), ("AIRL", {}), ("ODIRL", {"classifier_updates_per_round": 100})]
+        methods += [(f"ODIRL-{k}", {"classifier_updates_per_round": k}) for k in args.schedules]
+        results = {m: time_method(m, pair, args.rounds, extra, args.seed) for m, extra in methods}
+        for m, r in results.items():
+            r["ratio_to_AIRL"] = round(r["us_per_target_step"] / results["AIRL"]["us_per_target_step"], 3)
+            r["ratio_to_PPO"] = round(r["us_per_target_step"] / results["PPO"]["us_per_target_step"], 3)
+            print(
+                f"{name:<17} {m:<10} {r['us_per_target_step']:>8.1f} us/step  x{r['ratio_to_AIRL']:.2f} AIRL  "
+                f"x{r['ratio_to_PPO']:.2f} PPO  {r['share']}",
+                flush=True,
+            )
+            runs.append(r)
+    quality = [dd_quality_by_schedule(k, 40, 30, 2048, args.seed) for k in [100, *args.schedules]]
+    for q in quality:
+        reach = ", ".join(f"{c}: {q[f'rounds_to_corr_{c}']}" for c in (0.8, 0.85, 0.9))
+        print(f"DD quality: {q['updates_per_round']} updates/round -> rounds to corr {reach}")
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    result = {
+        "runs": runs,
+        "dd_quality": quality,
+        "rounds": args.rounds,
+        "seed": args.seed,
+        "config": str(config_path("airl")),
+        "provenance": provenance(started),
+    }
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
