@@ -161,11 +161,18 @@ def _demos(pair: odirl_envs.EnvPair) -> Any:
 
 
 def dd_quality_by_schedule(
-    updates_per_round: int, rounds: int, source_ratio: int, per_round: int, seed: int = 0
+    updates_per_round: int,
+    rounds: int,
+    source_ratio: int,
+    per_round: int,
+    seed: int = 0,
+    input_noise: float | None = None,
 ) -> dict[str, Any]:
-    """Rounds until DD correlates at >= 0.9 with the analytic DD when data arrives as in ODIRL.
+    """How well DD tracks the analytic DD, round by round, when data arrives as in ODIRL.
 
-    The pair is ``tests/test_dynamics.py``'s: s' = s + B a + 0.5 eps, B differs between domains.
+    Each round adds ``per_round`` target and ``per_round // source_ratio`` source
+    transitions, then trains ``updates_per_round`` steps. The pair is
+    ``tests/test_dynamics.py``'s: s' = s + B a + 0.5 eps, with B differing between domains.
     """
     b_source, b_target, sigma = np.eye(2), np.array([[0.5, 0.0], [0.0, 1.5]]), 0.5
     rng = np.random.default_rng(seed)
@@ -180,19 +187,21 @@ def dd_quality_by_schedule(
         return -0.5 * np.sum((test[2] - test[0] - test[1] @ b.T) ** 2, axis=1) / sigma**2
 
     truth = log_p(b_target) - log_p(b_source)
-    est = DynamicsDifference(spaces.Box(-np.inf, np.inf, (2,)), spaces.Box(-1, 1, (2,)), seed=seed)
-    curve, first, started = [], None, time.perf_counter()
-    for r in range(1, rounds + 1):
+    noise = {} if input_noise is None else {"input_noise": input_noise}
+    est = DynamicsDifference(spaces.Box(-np.inf, np.inf, (2,)), spaces.Box(-1, 1, (2,)), seed=seed, **noise)
+    curve, started = [], time.perf_counter()
+    for _ in range(rounds):
         est.add_target(*data(b_target, per_round))
         est.add_source(*data(b_source, max(1, per_round // source_ratio)))
         est.train(updates_per_round)
-        corr = float(np.corrcoef(truth, est.dd(*test))[0, 1])
-        curve.append(round(corr, 3))
-        if first is None and corr >= 0.9:
-            first = r
+        curve.append(round(float(np.corrcoef(truth, est.dd(*test))[0, 1]), 3))
+    reach = {
+        f"rounds_to_corr_{c}": next((r + 1 for r, v in enumerate(curve) if v >= c), None) for c in (0.8, 0.85, 0.9)
+    }
     return {
         "updates_per_round": updates_per_round,
-        "rounds_to_corr_0.9": first,
+        "input_noise": est.input_noise,
+        **reach,
         "corr_by_round": curve,
         "classifier_s_per_round": round((time.perf_counter() - started) / rounds, 4),
     }
@@ -225,9 +234,10 @@ def main(argv: list[str] | None = None) -> None:
             )
             runs.append(r)
     quality = [dd_quality_by_schedule(k, 40, 30, 2048, args.seed) for k in [100, *args.schedules]]
+    quality.append(dd_quality_by_schedule(100, 40, 30, 2048, args.seed, input_noise=1.0))  # DARC's noise
     for q in quality:
         reach = ", ".join(f"{c}: {q[f'rounds_to_corr_{c}']}" for c in (0.8, 0.85, 0.9))
-        print(f"DD quality: {q['updates_per_round']} updates/round -> rounds to corr {reach}")
+        print(f"DD quality: {q['updates_per_round']} updates/round, noise {q['input_noise']}: rounds to corr {reach}")
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     result = {
