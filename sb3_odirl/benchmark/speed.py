@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.speed", description=__doc__)
     parser.add_argument("--pairs", nargs="*", default=list(odirl_envs.PAIRS))
     parser.add_argument("--rounds", type=int, default=6, help="generator rounds timed per method")
-    parser.add_argument("--schedules", type=int, nargs="*", default=[10], help="cheaper classifier updates/round")
+    parser.add_argument("--schedules", type=int, nargs="*", default=[10, 25], help="cheaper classifier updates/round")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="benchmarks/speed.json")
     args = parser.parse_args(argv)
