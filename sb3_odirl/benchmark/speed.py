@@ -213,6 +213,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pairs", nargs="*", default=list(odirl_envs.PAIRS))
     parser.add_argument("--rounds", type=int, default=6, help="generator rounds timed per method")
     parser.add_argument("--schedules", type=int, nargs="*", default=[10, 25], help="cheaper classifier updates/round")
+    parser.add_argument("--dd-rounds", type=int, default=40, help="rounds of the DD-quality study")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="benchmarks/speed.json")
     args = parser.parse_args(argv)
@@ -233,8 +234,8 @@ def main(argv: list[str] | None = None) -> None:
                 flush=True,
             )
             runs.append(r)
-    quality = [dd_quality_by_schedule(k, 40, 30, 2048, args.seed) for k in [100, *args.schedules]]
-    quality.append(dd_quality_by_schedule(100, 40, 30, 2048, args.seed, input_noise=1.0))  # DARC's noise
+    quality = [dd_quality_by_schedule(k, args.dd_rounds, 30, 2048, args.seed) for k in [100, *args.schedules]]
+    quality.append(dd_quality_by_schedule(100, args.dd_rounds, 30, 2048, args.seed, input_noise=1.0))  # DARC's
     for q in quality:
         reach = ", ".join(f"{c}: {q[f'rounds_to_corr_{c}']}" for c in (0.8, 0.85, 0.9))
         print(f"DD quality: {q['updates_per_round']} updates/round, noise {q['input_noise']}: rounds to corr {reach}")
