@@ -293,13 +293,17 @@ class AdversarialAlgorithm:
         total_timesteps: int,
         callback: MaybeCallback = None,
         progress_bar: bool = False,
+        log_interval: int | None = None,
     ) -> SelfAdversarial:
         """Train for ``total_timesteps`` target env steps (whole generator rounds); return self.
 
         A round is imitation's: one generator ``learn`` of ``n_steps * n_envs`` steps,
-        then ``n_disc_updates_per_round`` discriminator updates. SB3 callbacks run
-        inside the generator's ``learn``, so they see every target step (an
-        ``EvalCallback`` reports the ground-truth target return).
+        then ``n_disc_updates_per_round`` discriminator updates. SB3 callbacks step
+        inside the generator's ``learn``, so they see every target step, but their
+        ``model`` is this object: an ``EvalCallback`` evaluates this model's ``predict``
+        on the ground truth, a ``CheckpointCallback`` saves the whole model.
+
+        :param log_interval: accepted for SB3/rl-zoo compatibility; the logger dumps once per round.
         """
         trainer = self.trainer
         per_round = trainer.gen_train_timesteps
@@ -312,7 +316,9 @@ class AdversarialAlgorithm:
         base_callback = trainer.gen_callback
         user = self._user_callback(callback)
         if user is not None:
-            trainer.gen_callback = CallbackList([c for c in (base_callback, user) if c is not None])
+            user.init_callback(self)  # type: ignore[arg-type]  # the facade has what callbacks use
+            user.on_training_start(locals(), globals())
+            trainer.gen_callback = CallbackList([c for c in (base_callback, _Forward(user)) if c is not None])
         bar = tqdm(total=n_rounds * per_round, desc=self.algo_name, unit="step", disable=not progress_bar)
         try:
             # The loop of imitation's AdversarialTrainer.train, without its unconditional
@@ -327,6 +333,8 @@ class AdversarialAlgorithm:
         finally:
             bar.close()
             trainer.gen_callback = base_callback
+            if user is not None:
+                user.on_training_end()
         return self
 
     @staticmethod
@@ -440,6 +448,33 @@ class AdversarialAlgorithm:
         model.generator.num_timesteps = _saved_num_timesteps(gen_data)
         model._load_extra_state(state["extra"])
         return model
+
+
+class _Forward(BaseCallback):
+    """Runs callbacks initialised with the facade inside the generator's ``learn``.
+
+    The generator's ``learn`` initialises its callbacks with the generator, so the
+    user's callbacks would see PPO as their model. This one takes the generator's
+    place and forwards the per-step events (and the rollout's locals) only; the user's
+    callbacks were initialised with the facade and start and end once per ``learn``.
+    """
+
+    def __init__(self, inner: BaseCallback) -> None:
+        super().__init__()
+        self.inner = inner
+
+    def update_locals(self, locals_: dict[str, Any]) -> None:
+        """Pass the generator's rollout locals on."""
+        self.inner.update_locals(locals_)
+
+    def _on_rollout_start(self) -> None:
+        self.inner.on_rollout_start()
+
+    def _on_step(self) -> bool:
+        return self.inner.on_step()
+
+    def _on_rollout_end(self) -> None:
+        self.inner.on_rollout_end()
 
 
 def _saved_num_timesteps(generator_zip: zipfile.ZipFile) -> int:

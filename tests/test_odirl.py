@@ -238,14 +238,17 @@ def test_bad_input_fails_before_training(maze_demos):
 
 def test_sb3_callbacks_see_every_target_step_and_report_ground_truth(maze_demos, tmp_path):
     import gymnasium as gym
-    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.monitor import Monitor
 
     eval_env = Monitor(gym.make(MAZE))
     callback = EvalCallback(eval_env, eval_freq=128, n_eval_episodes=1, log_path=str(tmp_path), verbose=0)
+    checkpoints = CheckpointCallback(save_freq=256, save_path=str(tmp_path / "ckpt"))
     model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY, **TINY_DD)
-    model.learn(512, callback=callback, progress_bar=True)
+    model.learn(512, callback=[callback, checkpoints], progress_bar=True)
     results = np.load(tmp_path / "evaluations.npz")
     assert results["timesteps"].tolist() == [128, 256, 384, 512]
     assert np.all(results["results"] < 0)  # the ground-truth reward: minus the distance to the goal
-    assert callback.n_calls == 512
+    assert callback.n_calls == 512 and callback.model is model
+    # The checkpoints are whole ODIRL models, not the generator alone.
+    assert ODIRL.load(tmp_path / "ckpt" / "rl_model_512_steps.zip").num_timesteps == 512
