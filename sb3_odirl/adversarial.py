@@ -415,10 +415,12 @@ class AdversarialAlgorithm:
         path: str | os.PathLike,
         env: str | VecEnv | None = None,
         device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> SelfAdversarial:
         """Load a model saved by :meth:`save`; ``env`` defaults to the saved env id.
 
+        :param custom_objects: accepted as SB3's ``load`` does (rl_zoo3's enjoy passes it); unused.
         :param kwargs: override saved hyperparameters (e.g. ``verbose``, ``tensorboard_log``).
         """
         path = pathlib.Path(path)

@@ -24,12 +24,16 @@ def config_path(algo: str) -> pathlib.Path:
     return CONFIG_DIR / f"{algo}.yml"
 
 
-def load_hyperparams(algo: str, env_id: str, path: str | pathlib.Path | None = None) -> dict[str, Any]:
-    """The hyperparameters of ``algo`` for ``env_id``, with rl-zoo's string expressions evaluated.
+def load_hyperparams(
+    algo: str, env_id: str, path: str | pathlib.Path | None = None, evaluate: bool = True
+) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``env_id``, ``inherit`` resolved, rl-zoo's expressions evaluated.
 
     :param algo: algorithm name, the file's stem.
     :param env_id: the key in the file.
     :param path: another YAML file to read instead of ``zoo_configs/<algo>.yml``.
+    :param evaluate: evaluate rl-zoo's string expressions (``policy_kwargs``); False keeps
+        them as strings, as rl_zoo3 expects them in a config file.
     :raises FileNotFoundError: when the file does not exist.
     :raises KeyError: naming the file and its keys when ``env_id`` has no entry.
     """
@@ -43,8 +47,8 @@ def load_hyperparams(algo: str, env_id: str, path: str | pathlib.Path | None = N
     params = dict(table[env_id])
     parent = params.pop(INHERIT_KEY, None)
     if parent is not None:
-        params = {**load_hyperparams(parent, env_id, path.with_name(f"{parent}.yml")), **params}
-    for key in _EVALUATED_KEYS:
+        params = {**load_hyperparams(parent, env_id, path.with_name(f"{parent}.yml"), evaluate), **params}
+    for key in _EVALUATED_KEYS if evaluate else ():
         if isinstance(params.get(key), str):
             # Same convention as rl_zoo3: these keys hold Python expressions such as
             # "dict(net_arch=[256, 256], activation_fn=nn.Tanh)".

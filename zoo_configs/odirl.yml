@@ -10,4 +10,17 @@ OdirlPointMaze-target-v0:
   classifier_updates_per_round: 100   # the paper's code: 100 classifier steps per iteration
   dd_warmup_source: 256
   dd_warmup_updates: 100
-  classifier_kwargs: "dict(hidden_sizes=[256, 256], learning_rate=3e-4, input_noise=0.1, batch_size=256)"
+  classifier_kwargs: {hidden_sizes: [256, 256], learning_rate: !!float 3e-4, input_noise: 0.1, batch_size: 256}
+
+OdirlHalfCheetah-target-v0: &locomotion
+  inherit: airl
+  alpha: 100.0
+  correction: paper
+  source_ratio: 100                   # the paper's r for locomotion
+  classifier_updates_per_round: 100
+  dd_warmup_source: 256
+  dd_warmup_updates: 100
+  classifier_kwargs: {hidden_sizes: [256, 256], learning_rate: !!float 3e-4, input_noise: 0.1, batch_size: 256}
+
+OdirlAnt-target-v0:
+  <<: *locomotion

@@ -1,0 +1,169 @@
+"""rl-baselines3-zoo integration: our algorithms in rl_zoo3's own train, enjoy and optimize.
+
+rl_zoo3 2.2.1 fixes its ``--algo`` choices when it builds its parser, from the
+``ALGOS`` dict that ``rl_zoo3``, ``rl_zoo3.train``, ``rl_zoo3.exp_manager`` and
+``rl_zoo3.enjoy`` share; registering into it before calling ``rl_zoo3.train.train()``
+makes ``--algo odirl`` a zoo algorithm like any other. Our YAML files use one key
+rl_zoo3 does not know, ``inherit``; :func:`resolved_config` merges it away and checks
+every key against the algorithm before the zoo sees the file.
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import pathlib
+import tempfile
+from typing import Any
+
+import yaml
+from stable_baselines3 import PPO
+
+from sb3_odirl.baselines import AIRL, GAIL
+from sb3_odirl.odirl import CORRECTIONS, ODIRL
+from sb3_odirl.zoo_config import INHERIT_KEY, config_path, load_hyperparams
+
+#: Our algorithms, by zoo name.
+OUR_ALGOS: dict[str, type] = {"odirl": ODIRL, "airl": AIRL, "gail": GAIL}
+#: Keys rl_zoo3's ExperimentManager consumes itself (exp_manager._preprocess_hyperparams).
+ZOO_KEYS = frozenset(
+    {
+        "n_timesteps",
+        "policy",
+        "n_envs",
+        "normalize",
+        "normalize_kwargs",
+        "frame_stack",
+        "env_wrapper",
+        "vec_env_wrapper",
+        "callback",
+        "monitor_kwargs",
+        "noise_type",
+        "noise_std",
+    }
+)
+REQUIRED_KEYS = ("n_timesteps", "policy")
+
+
+class ConfigError(ValueError):
+    """A hyperparameter file entry rl_zoo3 would mis-run; the message names the key and the file."""
+
+
+def constructor_params(cls: type) -> set[str]:
+    """Keyword arguments ``cls(...)`` accepts, following ``**kwargs`` up its bases."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters
+        names |= {n for n, p in params.items() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and n != "self"}
+        if not any(p.kind == p.VAR_KEYWORD for p in params.values()):
+            break
+    return names
+
+
+def check_entry(params: dict[str, Any], cls: type, path: pathlib.Path, env_id: str) -> None:
+    """Raise :class:`ConfigError` for a missing required key, an unknown key, or an unsupported setting."""
+    where = f"{path}, entry {env_id!r}"
+    for key in REQUIRED_KEYS:
+        if key not in params:
+            raise ConfigError(f"{where}: missing required key {key!r}.")
+    known = constructor_params(cls) | ZOO_KEYS
+    for key in params:
+        if key not in known:
+            close = difflib.get_close_matches(key, sorted(known), n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"{where}: unknown key {key!r} for {cls.__name__}.{hint}")
+    if cls in OUR_ALGOS.values() and params.get("normalize"):
+        raise ConfigError(
+            f"{where}: `normalize: true` is not supported for {cls.__name__} yet: the discriminator would see "
+            "VecNormalize'd generator samples against raw demonstrations. Remove the key."
+        )
+
+
+def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pathlib.Path:
+    """A flat rl-zoo YAML file for ``algo`` on ``env_id``: ``inherit`` merged, keys checked.
+
+    :param conf_file: the user's ``--conf-file``; default ``zoo_configs/<algo>.yml``.
+    """
+    path = pathlib.Path(conf_file) if conf_file else config_path(algo)
+    if not path.is_file():
+        raise ConfigError(f"No hyperparameter file {path} for --algo {algo}.")
+    with open(path) as f:
+        table = yaml.safe_load(f) or {}
+    if env_id not in table:
+        raise ConfigError(f"{path} has no entry for {env_id!r}; its entries: {', '.join(table)}.")
+    params = load_hyperparams(algo, env_id, path, evaluate=False)
+    params.pop(INHERIT_KEY, None)
+    cls = OUR_ALGOS.get(algo, PPO if algo == "ppo" else None)
+    if cls is not None:
+        check_entry(params, cls, path, env_id)
+    out = pathlib.Path(tempfile.mkdtemp(prefix="sb3_odirl_zoo_")) / f"{algo}.yml"
+    out.write_text(yaml.safe_dump({env_id: params}, sort_keys=True))
+    return out
+
+
+def sample_adversarial_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Optuna sampler for AIRL/GAIL: rl-zoo's PPO sampler for the generator, plus the discriminator."""
+    from rl_zoo3.hyperparams_opt import sample_ppo_params
+
+    params = sample_ppo_params(trial, n_actions, n_envs, additional_args)
+    params["disc_learning_rate"] = trial.suggest_float("disc_learning_rate", 1e-5, 1e-2, log=True)
+    params["n_disc_updates_per_round"] = trial.suggest_categorical("n_disc_updates_per_round", [1, 2, 4, 8, 16])
+    return params
+
+
+def sample_odirl_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Optuna sampler for ODIRL: AIRL's, plus alpha, the correction and the source ratio."""
+    params = sample_adversarial_params(trial, n_actions, n_envs, additional_args)
+    params["alpha"] = trial.suggest_float("alpha", 0.1, 100.0, log=True)
+    params["correction"] = trial.suggest_categorical("correction", list(CORRECTIONS))
+    params["source_ratio"] = trial.suggest_categorical("source_ratio", [10, 30, 100])
+    params["classifier_updates_per_round"] = trial.suggest_categorical("classifier_updates_per_round", [10, 25, 100])
+    return params
+
+
+def register() -> None:
+    """Make odirl, airl and gail zoo algorithms, with their Optuna samplers (idempotent)."""
+    import rl_zoo3
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+    for name, cls in OUR_ALGOS.items():
+        rl_zoo3.ALGOS[name] = cls  # the one dict that train, exp_manager and enjoy import
+    HYPERPARAMS_SAMPLER["odirl"] = sample_odirl_params
+    HYPERPARAMS_SAMPLER["airl"] = sample_adversarial_params
+    HYPERPARAMS_SAMPLER["gail"] = sample_adversarial_params
+
+
+def _arg(argv: list[str], *names: str) -> str | None:
+    for i, a in enumerate(argv):
+        for name in names:
+            if a == name and i + 1 < len(argv):
+                return argv[i + 1]
+            if a.startswith(name + "="):
+                return a.split("=", 1)[1]
+    return None
+
+
+def zoo_argv(argv: list[str]) -> list[str]:
+    """The user's zoo arguments, with ``--conf-file`` pointing at the resolved, checked file."""
+    algo, env_id = _arg(argv, "--algo") or "ppo", _arg(argv, "--env")
+    if env_id is None or (algo not in OUR_ALGOS and algo != "ppo"):
+        return argv
+    conf = _arg(argv, "--conf-file", "-conf", "--conf")
+    if conf is None and algo == "ppo" and not config_path("ppo").is_file():
+        return argv
+    resolved = str(resolved_config(algo, env_id, conf))
+    rest, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a in ("--conf-file", "-conf", "--conf"):
+            skip = True
+            continue
+        if a.startswith(("--conf-file=", "-conf=", "--conf=")):
+            continue
+        rest.append(a)
+    return [*rest, "--conf-file", resolved]

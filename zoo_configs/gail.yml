@@ -1,0 +1,12 @@
+# GAIL (imitation's, through sb3_odirl.GAIL), trained in each pair's TARGET on the
+# source's bundled demonstrations: the paper's GAIL baseline. Same generator and
+# discriminator settings as AIRL.
+
+OdirlPointMaze-target-v0:
+  inherit: airl
+
+OdirlHalfCheetah-target-v0:
+  inherit: airl
+
+OdirlAnt-target-v0:
+  inherit: airl

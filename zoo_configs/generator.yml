@@ -1,0 +1,32 @@
+# The generator (PPO) and budget shared by every method trained in a TARGET domain:
+# AIRL, GAIL and ODIRL (through airl.yml) and the PPO oracle (ppo.yml) all inherit
+# these with `inherit: generator`. Not an algorithm of its own; keyed by env id.
+
+OdirlPointMaze-target-v0:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  n_envs: 8
+  n_steps: 256            # x 8 envs = 2048 target steps per round
+  batch_size: 256
+  n_epochs: 5
+  learning_rate: !!float 3e-4
+  gamma: 0.995            # the paper's code
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+OdirlHalfCheetah-target-v0: &locomotion
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  n_envs: 8
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 5
+  learning_rate: !!float 3e-4
+  gamma: 0.995            # the paper's code
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+OdirlAnt-target-v0:
+  <<: *locomotion
