@@ -1,0 +1,178 @@
+"""Our algorithms through rl_zoo3's own train, enjoy and optimize (subprocesses, tiny budgets)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_odirl.zoo import ConfigError, constructor_params, resolved_config, zoo_argv
+
+MAZE = "OdirlPointMaze-target-v0"
+#: Tiny overrides through rl-zoo's own -params flag.
+TINY = ["n_steps:64", "n_envs:2", "batch_size:64", "n_epochs:1", "demo_batch_size:128"]
+TINY_ODIRL = ["classifier_updates_per_round:2", "dd_warmup_updates:1", "dd_warmup_source:1"]
+
+
+def zoo(module: str, *args: str, timeout: int = 300) -> str:
+    out = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    return out.stdout
+
+
+@pytest.mark.parametrize("algo", ["odirl", "airl", "gail"])
+def test_zoo_train_then_enjoy_then_continue(algo, tmp_path):
+    logs = tmp_path / "logs"
+    params = TINY + (TINY_ODIRL if algo == "odirl" else [])
+    zoo(
+        "sb3_odirl.train",
+        "--algo",
+        algo,
+        "--env",
+        MAZE,
+        "-n",
+        "512",
+        "--seed",
+        "3",
+        "--log-folder",
+        str(logs),
+        "--eval-freq",
+        "256",
+        "--eval-episodes",
+        "1",
+        "--save-freq",
+        "256",
+        "-tb",
+        str(tmp_path / "tb"),
+        "-params",
+        *params,
+    )
+    run = logs / algo / f"{MAZE}_1"
+    assert (run / f"{MAZE}.zip").is_file() and (run / "rl_model_512_steps.zip").is_file()
+    config = dict(yaml.load((run / MAZE / "config.yml").read_text(), Loader=yaml.UnsafeLoader))  # zoo's OrderedDict
+    assert config["n_steps"] == 64 and config["gamma"] == 0.995  # the YAML's, with -params applied
+    if algo == "odirl":
+        assert config["alpha"] == 100.0 and config["source_ratio"] == 30
+    evaluations = np.load(run / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [256, 512]
+    assert np.all(evaluations["results"] < 0)  # ground truth: minus the distance to the goal
+    assert list((tmp_path / "tb").rglob("events.out.tfevents*"))
+    out = zoo(
+        "sb3_odirl.enjoy", "--algo", algo, "--env", MAZE, "-f", str(logs), "-n", "300", "--no-render", "--deterministic"
+    )
+    assert "Mean reward" in out
+    zoo(
+        "sb3_odirl.train",
+        "--algo",
+        algo,
+        "--env",
+        MAZE,
+        "-n",
+        "256",
+        "--log-folder",
+        str(logs),
+        "-i",
+        str(run / f"{MAZE}.zip"),
+        "-params",
+        *params,
+    )
+    from sb3_odirl.zoo import OUR_ALGOS
+
+    continued = OUR_ALGOS[algo].load(logs / algo / f"{MAZE}_2" / f"{MAZE}.zip")
+    assert continued.num_timesteps == 768
+
+
+def test_zoo_optimize_two_trials_with_shared_storage(tmp_path):
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    out = zoo(
+        "sb3_odirl.train",
+        "--algo",
+        "odirl",
+        "--env",
+        MAZE,
+        "-n",
+        "256",
+        "--log-folder",
+        str(tmp_path),
+        "-optimize",
+        "--n-trials",
+        "2",
+        "--n-jobs",
+        "1",
+        "--sampler",
+        "random",
+        "--pruner",
+        "none",
+        "--storage",
+        storage,
+        "--study-name",
+        "odirl-test",
+        "--eval-episodes",
+        "1",
+        "-params",
+        *TINY,
+        *TINY_ODIRL,
+        timeout=600,
+    )
+    assert re.search(r"Number of finished trials:\s+2", out)
+    import optuna
+
+    study = optuna.load_study(study_name="odirl-test", storage=storage)
+    assert len(study.trials) == 2
+    assert {"alpha", "correction", "source_ratio"} <= set(study.trials[0].params)
+
+
+def test_yaml_errors_name_the_key_and_the_file(tmp_path):
+    bad = tmp_path / "odirl.yml"
+    bad.write_text(yaml.safe_dump({MAZE: {"inherit": "airl", "alhpa": 3.0}}))
+    (tmp_path / "airl.yml").write_text((resolved_config("airl", MAZE)).read_text())
+    with pytest.raises(ConfigError, match=rf"{bad}.*unknown key 'alhpa' for ODIRL\. Did you mean 'alpha'\?"):
+        resolved_config("odirl", MAZE, str(bad))
+    bad.write_text(yaml.safe_dump({MAZE: {"policy": "MlpPolicy", "alpha": 1.0}}))
+    with pytest.raises(ConfigError, match=rf"{bad}.*missing required key 'n_timesteps'"):
+        resolved_config("odirl", MAZE, str(bad))
+    bad.write_text(yaml.safe_dump({MAZE: {"n_timesteps": 10, "policy": "MlpPolicy", "normalize": True}}))
+    with pytest.raises(ConfigError, match="normalize: true` is not supported"):
+        resolved_config("odirl", MAZE, str(bad))
+    with pytest.raises(ConfigError, match="has no entry for 'OdirlHopper-target-v0'"):
+        resolved_config("odirl", "OdirlHopper-target-v0")
+    # And through the command line: a clear message, no traceback.
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sb3_odirl.train",
+            "--algo",
+            "odirl",
+            "--env",
+            MAZE,
+            "--conf-file",
+            str(tmp_path / "odirl.yml"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode != 0 and "normalize: true` is not supported" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_every_shipped_config_entry_is_valid():
+    for algo in ("odirl", "airl", "gail", "ppo"):
+        for env_id in ("OdirlPointMaze-target-v0", "OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):
+            resolved = yaml.safe_load(resolved_config(algo, env_id).read_text())[env_id]
+            assert "inherit" not in resolved and resolved["gamma"] == 0.995
+
+
+def test_argv_gets_the_resolved_conf_file():
+    args = zoo_argv(["--algo", "odirl", "--env", MAZE, "-n", "10"])
+    assert args[:4] == ["--algo", "odirl", "--env", MAZE] and args[-2] == "--conf-file"
+    assert "inherit" not in open(args[-1]).read()
+    assert zoo_argv(["--algo", "sac", "--env", "Pendulum-v1"]) == ["--algo", "sac", "--env", "Pendulum-v1"]
+    assert {"alpha", "source_ratio", "n_steps", "demo_batch_size", "seed"} <= constructor_params(
+        __import__("sb3_odirl").ODIRL
+    )
