@@ -211,10 +211,15 @@ class AdversarialAlgorithm:
                 f"{type(self.generator.policy).__name__} is not one. Use PPO or SAC."
             )
         self.reward_net = self._make_reward_net(dict(reward_net_kwargs or {}))
+        # With VecNormalize, imitation's trainer gets the raw env underneath it: the
+        # discriminator must compare raw generator samples with the raw demonstrations.
+        self.vec_normalize = self.env if isinstance(self.env, VecNormalize) else None
+        if self.vec_normalize is None and self.get_vec_normalize_env() is not None:
+            raise ValueError("VecNormalize must be the outermost wrapper of the env (as rl-zoo and SB3 place it).")
         self.trainer: AdversarialTrainer = self._make_trainer(
             demonstrations=self.demonstrations,
             demo_batch_size=demo_batch_size,
-            venv=self.env,
+            venv=self.vec_normalize.venv if self.vec_normalize is not None else self.env,
             gen_algo=self.generator,
             reward_net=self.reward_net,
             n_disc_updates_per_round=n_disc_updates_per_round,
@@ -223,8 +228,28 @@ class AdversarialAlgorithm:
             allow_variable_horizon=allow_variable_horizon,
             custom_logger=self._logger,
         )
+        if self.vec_normalize is not None:
+            self._normalize_generator_side(self.vec_normalize)
 
-    # ------------------------------------------------------------------ subclass hooks
+    def _normalize_generator_side(self, norm: VecNormalize) -> None:
+        """Put the user's VecNormalize back on top, on the generator's side only.
+
+        The generator then steps ``VecNormalize(learned reward(buffer(raw env)))``: its
+        policy sees normalized observations (and, with ``norm_reward``, normalized learned
+        rewards), while imitation's buffer, the reward net and the discriminator see raw
+        ones. The policy's log-probabilities in the discriminator's logits are evaluated
+        on the normalized observations the policy acts on.
+        """
+        norm.venv = self.trainer.venv_train  # the same object, so its statistics are the ones saved
+        self.trainer.venv_train = norm
+        self.generator.set_env(norm)
+        raw_log_prob = self.trainer._get_log_policy_act_prob
+
+        def log_prob_on_normalized_obs(obs_th: th.Tensor, acts_th: th.Tensor) -> th.Tensor | None:
+            normalized = norm.normalize_obs(obs_th.cpu().numpy())
+            return raw_log_prob(th.as_tensor(normalized, device=obs_th.device), acts_th)
+
+        self.trainer._get_log_policy_act_prob = log_prob_on_normalized_obs  # type: ignore[method-assign]
 
     def _check_extra_args(self) -> None:
         """Validate subclass arguments before anything is built (after the env is)."""

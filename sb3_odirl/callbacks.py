@@ -28,7 +28,9 @@ class TargetTransitionsCallback(BaseCallback):
     """Algorithm 1, line 4: every target transition of the generator goes into ``B_target``.
 
     Works for on-policy (PPO: ``clipped_actions``) and off-policy (SAC: ``actions``)
-    generators; the action stored is the one the env received.
+    generators; the action stored is the one the env received. Observations are
+    stored raw: under a VecNormalize, from its record of the raw observations (a
+    finished episode's last s' is un-normalized, exact unless VecNormalize clipped it).
 
     :param dynamics: the estimator whose target buffer is filled.
     """
@@ -37,11 +39,27 @@ class TargetTransitionsCallback(BaseCallback):
         super().__init__()
         self.dynamics = dynamics
         self.n_target_steps = 0
+        self._raw_obs: np.ndarray | None = None
+
+    def _on_rollout_start(self) -> None:
+        norm = self.model.get_vec_normalize_env()
+        if norm is not None:
+            self._raw_obs = norm.get_original_obs()  # the raw s_t the next step starts from
 
     def _on_step(self) -> bool:
-        obs = self.model._last_obs  # s_t: SB3 overwrites it only after the callback
         actions = self.locals["clipped_actions"] if "clipped_actions" in self.locals else self.locals["actions"]
-        next_obs = next_observations(self.locals["new_obs"], self.locals["dones"], self.locals["infos"])
+        dones, infos = self.locals["dones"], self.locals["infos"]
+        norm = self.model.get_vec_normalize_env()
+        if norm is None:
+            obs = self.model._last_obs  # s_t: SB3 overwrites it only after the callback
+            next_obs = next_observations(self.locals["new_obs"], dones, infos)
+        else:
+            obs, raw_new = self._raw_obs, norm.get_original_obs()
+            next_obs = np.array(raw_new, copy=True)
+            for i, done in enumerate(dones):
+                if done:
+                    next_obs[i] = norm.unnormalize_obs(infos[i]["terminal_observation"])
+            self._raw_obs = raw_new
         self.dynamics.add_target(obs, actions.reshape(len(obs), *self.dynamics.action_space.shape), next_obs)
         self.n_target_steps += len(obs)
         return True
@@ -109,10 +127,12 @@ class SourceRolloutCallback(BaseCallback):
         if self._obs is None:
             self._obs = self.source_env.reset()
         obs, acts, next_obs = [], [], []
+        norm = self.model.get_vec_normalize_env()  # the policy acts on normalized observations
         with th.random.fork_rng(devices=[]):  # the source stream, not the generator's
             th.random.set_rng_state(self._rng_state)
             for _ in range(n_steps):
-                action, _ = self.model.predict(self._obs, deterministic=False)
+                policy_obs = self._obs if norm is None else norm.normalize_obs(self._obs)
+                action, _ = self.model.predict(policy_obs, deterministic=False)
                 new_obs, _, dones, infos = self.source_env.step(action)
                 obs.append(self._obs[0])
                 acts.append(np.asarray(action)[0])

@@ -42,6 +42,7 @@ def evaluate(
 ) -> Evaluation:
     """Run ``model.predict`` for ``n_episodes`` episodes of ``env_id`` (seeded ``seed``, ``seed + 1``, ...)."""
     env = gym.make(env_id)
+    norm = model.get_vec_normalize_env() if hasattr(model, "get_vec_normalize_env") else None
     returns, reached, final, paths = [], [], [], []
     has_success = None
     try:
@@ -50,7 +51,8 @@ def evaluate(
             ret, hit, xy = 0.0, False, [np.asarray(obs[:2])]
             done = False
             while not done:
-                action, _ = model.predict(obs, deterministic=deterministic)
+                policy_obs = obs if norm is None else norm.normalize_obs(obs)  # models act on what they trained on
+                action, _ = model.predict(policy_obs, deterministic=deterministic)
                 obs, reward, terminated, truncated, info = env.step(action)
                 ret += float(reward)
                 has_success = "is_success" in info

@@ -75,11 +75,6 @@ def check_entry(params: dict[str, Any], cls: type, path: pathlib.Path, env_id: s
             close = difflib.get_close_matches(key, sorted(known), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ConfigError(f"{where}: unknown key {key!r} for {cls.__name__}.{hint}")
-    if cls in OUR_ALGOS.values() and params.get("normalize"):
-        raise ConfigError(
-            f"{where}: `normalize: true` is not supported for {cls.__name__} yet: the discriminator would see "
-            "VecNormalize'd generator samples against raw demonstrations. Remove the key."
-        )
 
 
 def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pathlib.Path:

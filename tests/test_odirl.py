@@ -252,3 +252,33 @@ def test_sb3_callbacks_see_every_target_step_and_report_ground_truth(maze_demos,
     assert callback.n_calls == 512 and callback.model is model
     # The checkpoints are whole ODIRL models, not the generator alone.
     assert ODIRL.load(tmp_path / "ckpt" / "rl_model_512_steps.zip").num_timesteps == 512
+
+
+def test_vec_normalize_raw_for_the_discriminator_normalized_for_the_policy(maze_demos):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    norm = VecNormalize(make_vec_env(MAZE, n_envs=2, seed=0), norm_reward=True)
+    model = ODIRL("MlpPolicy", norm, maze_demos, seed=0, **TINY, **TINY_DD)
+    model.learn(2 * 512)
+    assert model.get_vec_normalize_env() is norm and model.generator.get_env() is norm
+    assert norm.obs_rms.count > 1000  # the statistics in use are the user's object's
+    # imitation's generator samples (what the discriminator sees, below VecNormalize) are raw;
+    # the DD target buffer holds the same raw transitions.
+    trainer, n = model.trainer, 512
+    gen = trainer._gen_replay_buffer._buffer  # the last round's transitions
+    gen_obs, gen_next = gen._arrays["obs"][:n], gen._arrays["next_obs"][:n]
+    buf = model.dynamics.target_buffer
+    dd_obs, dd_next = buf.observations[buf.pos - n : buf.pos, 0], buf.next_observations[buf.pos - n : buf.pos, 0]
+
+    def rows(a):
+        return a[np.lexsort(a.T[::-1])]
+
+    np.testing.assert_array_equal(rows(dd_obs), rows(gen_obs))
+    np.testing.assert_allclose(rows(dd_next), rows(gen_next), atol=1e-5)  # terminal s' un-normalized
+    assert np.abs(gen_obs[:, :2]).max() <= 3.0  # positions in the maze, as in the demonstrations
+    # The discriminator's log pi is the policy's on the observations it acts on (normalized).
+    obs_th, acts_th = th.as_tensor(gen_obs[:8]), th.as_tensor(gen._arrays["acts"][:8])
+    with th.no_grad():
+        got = trainer._get_log_policy_act_prob(obs_th, acts_th)
+        _, expected, _ = model.policy.evaluate_actions(th.as_tensor(norm.normalize_obs(gen_obs[:8])), acts_th)
+    th.testing.assert_close(got, expected)

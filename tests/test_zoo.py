@@ -135,8 +135,8 @@ def test_yaml_errors_name_the_key_and_the_file(tmp_path):
     bad.write_text(yaml.safe_dump({MAZE: {"policy": "MlpPolicy", "alpha": 1.0}}))
     with pytest.raises(ConfigError, match=rf"{bad}.*missing required key 'n_timesteps'"):
         resolved_config("odirl", MAZE, str(bad))
-    bad.write_text(yaml.safe_dump({MAZE: {"n_timesteps": 10, "policy": "MlpPolicy", "normalize": True}}))
-    with pytest.raises(ConfigError, match="normalize: true` is not supported"):
+    bad.write_text(yaml.safe_dump({MAZE: {"n_timesteps": 10, "policy": "MlpPolicy", "n_env": 2}}))
+    with pytest.raises(ConfigError, match=r"unknown key 'n_env' for ODIRL\. Did you mean 'n_envs'"):
         resolved_config("odirl", MAZE, str(bad))
     with pytest.raises(ConfigError, match="has no entry for 'OdirlHopper-target-v0'"):
         resolved_config("odirl", "OdirlHopper-target-v0")
@@ -157,7 +157,7 @@ def test_yaml_errors_name_the_key_and_the_file(tmp_path):
         text=True,
         timeout=120,
     )
-    assert out.returncode != 0 and "normalize: true` is not supported" in out.stderr
+    assert out.returncode != 0 and "unknown key 'n_env'" in out.stderr
     assert "Traceback" not in out.stderr
 
 
@@ -176,3 +176,28 @@ def test_argv_gets_the_resolved_conf_file():
     assert {"alpha", "source_ratio", "n_steps", "demo_batch_size", "seed"} <= constructor_params(
         __import__("sb3_odirl").ODIRL
     )
+
+
+def test_zoo_normalize_true_saves_and_reuses_the_statistics(tmp_path):
+    logs = tmp_path / "logs"
+    zoo(
+        "sb3_odirl.train",
+        "--algo",
+        "odirl",
+        "--env",
+        MAZE,
+        "-n",
+        "256",
+        "--seed",
+        "1",
+        "--log-folder",
+        str(logs),
+        "-params",
+        *TINY,
+        *TINY_ODIRL,
+        "normalize:True",
+    )
+    run = logs / "odirl" / f"{MAZE}_1"
+    assert (run / MAZE / "vecnormalize.pkl").is_file()
+    out = zoo("sb3_odirl.enjoy", "--algo", "odirl", "--env", MAZE, "-f", str(logs), "-n", "300", "--no-render")
+    assert "Mean reward" in out
