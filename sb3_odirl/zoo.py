@@ -83,13 +83,10 @@ def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pat
     :param conf_file: the user's ``--conf-file``; default ``zoo_configs/<algo>.yml``.
     """
     path = pathlib.Path(conf_file) if conf_file else config_path(algo)
-    if not path.is_file():
-        raise ConfigError(f"No hyperparameter file {path} for --algo {algo}.")
-    with open(path) as f:
-        table = yaml.safe_load(f) or {}
-    if env_id not in table:
-        raise ConfigError(f"{path} has no entry for {env_id!r}; its entries: {', '.join(table)}.")
-    params = load_hyperparams(algo, env_id, path, evaluate=False)
+    try:
+        params = load_hyperparams(algo, env_id, path, evaluate=False)
+    except (FileNotFoundError, KeyError) as e:
+        raise ConfigError(f"{e.args[0]} (--algo {algo})") from None
     params.pop(INHERIT_KEY, None)
     cls = OUR_ALGOS.get(algo, PPO if algo == "ppo" else None)
     if cls is not None:

@@ -31,6 +31,20 @@ def tiny_config(tmp_path):
     return path
 
 
+def tiny_expert(folder, seed: int, config) -> object:
+    """A 600-step SAC 'expert' on the PointMaze source, with one evaluation and one checkpoint."""
+    return train_expert(
+        "OdirlPointMaze",
+        seed=seed,
+        log_folder=folder,
+        eval_freq=600,
+        n_eval_episodes=1,
+        save_freq=600,
+        verbose=0,
+        config=config,
+    )
+
+
 @pytest.fixture
 def tmp_data_root(tmp_path, monkeypatch):
     """Point the bundled-data loaders at an empty folder."""
@@ -77,16 +91,7 @@ def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root
 
 
 def test_evaluate_command_prints_the_bundled_figures(tmp_path, tiny_config, tmp_data_root, capsys):
-    folder = train_expert(
-        "OdirlPointMaze",
-        seed=2,
-        log_folder=tmp_path,
-        eval_freq=600,
-        n_eval_episodes=1,
-        save_freq=600,
-        verbose=0,
-        config=tiny_config,
-    )
+    folder = tiny_expert(tmp_path, 2, tiny_config)
     demos.bundle("OdirlPointMaze", folder / "final_model.zip", n_episodes=1)
     main(["evaluate", "OdirlPointMaze", "--fresh", "1"])
     out = capsys.readouterr().out
@@ -99,16 +104,7 @@ def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_con
         odirl_envs.load_demonstrations("OdirlAnt-target-v0")
     with pytest.raises(bundled.BundledDataError, match=r"expert\.zip.*bundle OdirlAnt"):
         odirl_envs.load_expert("OdirlAnt")
-    folder = train_expert(
-        "OdirlPointMaze",
-        seed=3,
-        log_folder=tmp_path,
-        eval_freq=600,
-        n_eval_episodes=1,
-        save_freq=600,
-        verbose=0,
-        config=tiny_config,
-    )
+    folder = tiny_expert(tmp_path, 3, tiny_config)
     demos.bundle("OdirlPointMaze", folder / "final_model.zip", n_episodes=2)
     data = tmp_data_root / "OdirlPointMaze"
     backup = tmp_path / "backup"

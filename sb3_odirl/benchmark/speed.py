@@ -35,6 +35,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 import odirl_envs
 from sb3_odirl import AIRL, ODIRL
+from sb3_odirl.adversarial import GENERATOR_ARGS
 from sb3_odirl.demos import provenance
 from sb3_odirl.dynamics import DynamicsDifference
 from sb3_odirl.zoo_config import config_path, model_kwargs
@@ -102,16 +103,7 @@ def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[
     n_envs = kwargs.pop("n_envs", 1)
     env = TimedVecEnv(make_vec_env(pair.target_id, n_envs=n_envs, seed=seed), timers)
     if method == "PPO":
-        gen_keys = (
-            "learning_rate",
-            "n_steps",
-            "batch_size",
-            "n_epochs",
-            "gamma",
-            "gae_lambda",
-            "ent_coef",
-            "policy_kwargs",
-        )
+        gen_keys = (*GENERATOR_ARGS, "policy_kwargs")
         model: Any = PPO(policy, env, seed=seed, **{k: v for k, v in kwargs.items() if k in gen_keys})
         timers.wrap(model, "train", "ppo_update")
         per_round = model.n_steps * n_envs
