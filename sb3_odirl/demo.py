@@ -64,6 +64,7 @@ def train_and_evaluate(
         result = evaluate(model, ENV_ID, n_episodes)
         history.append({"target_steps": model.num_timesteps, **result.summary()})
     train_s = time.time() - started
+    diagnostics = dd_diagnostics(model) if isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")
     model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
     return {
@@ -75,6 +76,30 @@ def train_and_evaluate(
         "reward_grid": reward_grid(model),
         "source_steps": getattr(model, "source_steps", 0),
         "wall_s": round(train_s, 1),
+        "dd": diagnostics,
+    }
+
+
+#: The source's gap cell (row, col), closed in the target: expert transitions there are infeasible in the target.
+GAP_CELL = (2, 2)
+
+
+def dd_diagnostics(model: Any) -> dict[str, float]:
+    """DD on all expert transitions and on those starting in the closed gap, and the classifiers' support."""
+    trajectories = model.demonstrations
+    obs = np.concatenate([t.obs[:-1] for t in trajectories])
+    acts = np.concatenate([t.acts for t in trajectories])
+    next_obs = np.concatenate([t.obs[1:] for t in trajectories])
+    dd = model.dynamics.dd(obs, acts, next_obs)
+    maze = model.env.envs[0].unwrapped.maze
+    centre = maze.cell_rowcol_to_xy(np.array(GAP_CELL))
+    in_gap = np.all(np.abs(obs[:, :2] - centre) <= 0.5, axis=1)
+    return {
+        "dd_expert_mean": float(dd.mean()),
+        "dd_expert_std": float(dd.std()),
+        "dd_gap_mean": float(dd[in_gap].mean()) if in_gap.any() else float("nan"),
+        "gap_transitions": int(in_gap.sum()),
+        "expert_support": model.trainer.expert_support(),
     }
 
 
@@ -176,6 +201,14 @@ def main(argv: list[str] | None = None) -> None:
         results = pool.starmap(train_and_evaluate, jobs)
     expert = odirl_envs.load_stats("OdirlPointMaze")["target"]
     print(table(results, expert))
+    for r in results:
+        if r["dd"]:
+            d = r["dd"]
+            print(
+                f"{r['label']}: DD on expert data {d['dd_expert_mean']:+.2f} ± {d['dd_expert_std']:.2f} nats, "
+                f"in the closed gap {d['dd_gap_mean']:+.2f} ({d['gap_transitions']} transitions); "
+                f"expert (s, a) with classifier support: {d['expert_support']:.3f}"
+            )
     print("\nDuring training (reached goal at any step / return):")
     for r in results:
         print(
