@@ -1,0 +1,53 @@
+"""Multi-seed comparison on OdirlPointMaze: every demo method, several seeds, several evaluation points.
+
+``python -m sb3_odirl.benchmark.maze --seeds 100,101 --out benchmarks/maze_tuning`` trains each
+method of :data:`sb3_odirl.demo.METHODS` on each seed with the YAML settings (one process,
+resumable: finished runs are skipped), and writes one JSON per run plus ``summary.json``
+with every run's evaluations during training and provenance. Seeds 100-101 are the
+tuning seeds; report on others.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+from sb3_odirl.demo import METHODS, train_and_evaluate
+from sb3_odirl.demos import provenance
+
+
+def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:
+    """Where one run's results go."""
+    return out / f"{label.replace(' ', '_')}_seed{seed}.json"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m sb3_odirl.benchmark.maze --seeds 0,1,2 [--methods ...] [--out DIR]``."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.maze", description=__doc__)
+    parser.add_argument("--seeds", default="100,101")
+    parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("-n", "--n-timesteps", type=int, default=None)
+    parser.add_argument("--evals", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--out", default="benchmarks/maze")
+    args = parser.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    for seed in (int(s) for s in args.seeds.split(",")):
+        for label in args.methods:
+            path = run_file(out, label, seed)
+            if path.exists():
+                continue
+            r = train_and_evaluate(label, seed, args.n_timesteps, args.evals, args.episodes, "/tmp")
+            path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
+            print(label, seed, r["final"], flush=True)
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
+    summary = {"runs": runs, "provenance": provenance(started)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
