@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import odirl_envs
+from sb3_odirl.demos import provenance
 
 ENV_ID = "OdirlPointMaze-target-v0"
 #: The methods of the demo: (label, algo, overrides of the algo's YAML entry).
@@ -218,6 +219,7 @@ def main(argv: list[str] | None = None) -> None:
     figure = out / f"reward_maps_seed{args.seed}.png"
     draw(results, figure)
     summary = {
+        "provenance": provenance(started),
         "seed": args.seed,
         "wall_s": round(time.time() - started, 1),
         "figure": str(figure),
