@@ -46,10 +46,23 @@ class SeededReplayBuffer(ReplayBuffer):
         self.rng = rng
 
     def add_batch(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
-        """Add N transitions (reward and done are not used by the classifiers and stored as 0)."""
-        zero, no_info = np.zeros(1, dtype=np.float32), [{}]
-        for o, a, n in zip(obs, actions, next_obs, strict=True):
-            self.add(o[None], n[None], np.asarray(a)[None], zero, zero, no_info)
+        """Add N transitions at once, as N calls of SB3's ``add`` would (reward and done stored as 0).
+
+        Written by hand because SB3 adds one (vectorized-env) step at a time, and a
+        Python loop over every target transition was a visible share of ODIRL's time.
+        """
+        n = len(obs)
+        if n == 0:
+            return
+        keep = min(n, self.buffer_size)  # what would survive n sequential adds
+        idx = (self.pos + np.arange(n - keep, n)) % self.buffer_size
+        self.observations[idx, 0] = np.asarray(obs)[n - keep :].reshape(keep, *self.obs_shape)
+        self.next_observations[idx, 0] = np.asarray(next_obs)[n - keep :].reshape(keep, *self.obs_shape)
+        self.actions[idx, 0] = np.asarray(actions)[n - keep :].reshape(keep, self.action_dim)
+        self.rewards[idx, 0] = 0.0
+        self.dones[idx, 0] = 0.0
+        self.full = self.full or self.pos + n >= self.buffer_size
+        self.pos = (self.pos + n) % self.buffer_size
 
     def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
         """A uniform minibatch drawn with this buffer's generator."""

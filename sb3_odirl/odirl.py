@@ -201,7 +201,7 @@ class ODIRLTrainer(AIRL):
         idx = np.random.default_rng(seed).permutation(len(transitions))[:n]
         return transitions.obs[idx], transitions.acts[idx], transitions.next_obs[idx]
 
-    def expert_support(self, max_points: int = 2048) -> float:
+    def expert_support(self, max_points: int = 512) -> float:
         """Share of logged expert (s, a) with a neighbour in both B_source and B_target.
 
         A point has a neighbour in a buffer when its nearest (s, a) there, in units
@@ -218,7 +218,7 @@ class ODIRLTrainer(AIRL):
             return th.as_tensor(np.concatenate([obs, acts], axis=1), dtype=th.float32)
 
         source, target = sa(self.dynamics.source_buffer), sa(self.dynamics.target_buffer)
-        obs, acts, _ = self._dd_log_obs
+        obs, acts, _ = (a[:max_points] for a in self._dd_log_obs)
         expert = th.as_tensor(
             np.concatenate([obs.reshape(len(obs), -1), acts.reshape(len(acts), -1)], 1), dtype=th.float32
         )

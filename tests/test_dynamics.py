@@ -152,3 +152,29 @@ def test_bad_input_raises_clear_errors():
         DynamicsDifference(spaces.MultiBinary(3), ACT2)
     with pytest.raises(ValueError, match="input_noise"):
         DynamicsDifference(BOX2, ACT2, input_noise=-1)
+
+
+@pytest.mark.parametrize("space", [ACT2, spaces.Discrete(3)])
+def test_add_batch_stores_what_sequential_adds_would(space):
+    from sb3_odirl.dynamics import SeededReplayBuffer
+
+    rng = np.random.default_rng(0)
+    obs_space = spaces.Discrete(5) if isinstance(space, spaces.Discrete) else BOX2
+
+    def sample(n):
+        if isinstance(space, spaces.Discrete):
+            return rng.integers(5, size=n), rng.integers(3, size=n), rng.integers(5, size=n)
+        return rng.normal(size=(n, 2)), rng.uniform(-1, 1, (n, 2)), rng.normal(size=(n, 2))
+
+    batched = SeededReplayBuffer(7, obs_space, space, "cpu", rng=np.random.default_rng(0))
+    one_by_one = SeededReplayBuffer(7, obs_space, space, "cpu", rng=np.random.default_rng(0))
+    for n in (3, 5, 9, 1):  # wraps around, and once more than the capacity at a time
+        o, a, n2 = sample(n)
+        batched.add_batch(o, a, n2)
+        for i in range(n):
+            one_by_one.add(
+                np.asarray(o[i])[None], np.asarray(n2[i])[None], np.asarray(a[i])[None], np.zeros(1), np.zeros(1), [{}]
+            )
+        assert (batched.pos, batched.full) == (one_by_one.pos, one_by_one.full)
+        for name in ("observations", "next_observations", "actions"):
+            np.testing.assert_array_equal(getattr(batched, name), getattr(one_by_one, name))
