@@ -320,7 +320,7 @@ class AdversarialAlgorithm:
         progress_bar: bool = False,
         log_interval: int | None = None,
     ) -> SelfAdversarial:
-        """Train for ``total_timesteps`` target env steps (whole generator rounds); return self.
+        """Train for at least ``total_timesteps`` target env steps, in whole generator rounds; return self.
 
         A round is imitation's: one generator ``learn`` of ``n_steps * n_envs`` steps,
         then ``n_disc_updates_per_round`` discriminator updates. SB3 callbacks step
@@ -332,12 +332,10 @@ class AdversarialAlgorithm:
         """
         trainer = self.trainer
         per_round = trainer.gen_train_timesteps
-        n_rounds = int(total_timesteps) // per_round
-        if n_rounds < 1:
-            raise ValueError(
-                f"total_timesteps={total_timesteps} is less than one generator round ({per_round} "
-                "target steps = n_steps * n_envs); ask for more steps or lower n_steps."
-            )
+        if total_timesteps < 1:
+            raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}.")
+        # As SB3's learn: whole rollouts until at least total_timesteps (a partial round is completed).
+        n_rounds = -(-int(total_timesteps) // per_round)
         base_callback = trainer.gen_callback
         user = self._user_callback(callback)
         if user is not None:

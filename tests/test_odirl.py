@@ -145,6 +145,14 @@ def test_source_steps_follow_the_ratio_and_respect_the_budget(maze_demos):
     assert capped.num_timesteps == 768  # training went on
 
 
+def test_learn_completes_partial_rounds_as_sb3_does(maze_demos):
+    model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY)
+    model.learn(100)  # less than one round of 256: one whole round, as PPO.learn collects one whole rollout
+    assert model.num_timesteps == 256
+    model.learn(300)  # 1.2 rounds: two more
+    assert model.num_timesteps == 768
+
+
 def test_pair_defaults_source_env_ratio_and_demonstrations(maze_demos):
     model = ODIRL("MlpPolicy", MAZE, maze_demos, **TINY, **TINY_DD)
     assert model.source_ratio == 30  # the paper's r for PointMaze
@@ -230,8 +238,8 @@ def test_bad_input_fails_before_training(maze_demos):
         ODIRL("MlpPolicy", MAZE, maze_demos, generator_class=TD3, **TINY_DD)
     with pytest.raises(ValueError, match=r"Unknown env id 'OdirlHopper-target-v0'.*OdirlPointMaze-source-v0"):
         ODIRL("MlpPolicy", "OdirlHopper-target-v0", maze_demos)
-    with pytest.raises(ValueError, match="less than one generator round"):
-        AIRL("MlpPolicy", MAZE, maze_demos, **TINY).learn(100)
+    with pytest.raises(ValueError, match="total_timesteps must be >= 1"):
+        AIRL("MlpPolicy", MAZE, maze_demos, **TINY).learn(0)
     with pytest.raises(FileNotFoundError, match="No demonstrations at"):
         AIRL("MlpPolicy", MAZE, "/nonexistent/demos", **TINY)
 

@@ -24,33 +24,20 @@ def zoo(module: str, *args: str, timeout: int = 300) -> str:
     return out.stdout
 
 
+def zoo_train(algo: str, *args: str, timeout: int = 300) -> str:
+    return zoo("sb3_odirl.train", "--algo", algo, "--env", MAZE, *args, timeout=timeout)
+
+
+def zoo_enjoy(algo: str, logs, *args: str) -> str:
+    return zoo("sb3_odirl.enjoy", "--algo", algo, "--env", MAZE, "-f", str(logs), "-n", "300", "--no-render", *args)
+
+
 @pytest.mark.parametrize("algo", ["odirl", "airl", "gail"])
 def test_zoo_train_then_enjoy_then_continue(algo, tmp_path):
     logs = tmp_path / "logs"
     params = TINY + (TINY_ODIRL if algo == "odirl" else [])
-    zoo(
-        "sb3_odirl.train",
-        "--algo",
-        algo,
-        "--env",
-        MAZE,
-        "-n",
-        "512",
-        "--seed",
-        "3",
-        "--log-folder",
-        str(logs),
-        "--eval-freq",
-        "256",
-        "--eval-episodes",
-        "1",
-        "--save-freq",
-        "256",
-        "-tb",
-        str(tmp_path / "tb"),
-        "-params",
-        *params,
-    )
+    flags = "-n 512 --seed 3 --eval-freq 256 --eval-episodes 1 --save-freq 256".split()
+    zoo_train(algo, *flags, "--log-folder", str(logs), "-tb", str(tmp_path / "tb"), "-params", *params)
     run = logs / algo / f"{MAZE}_1"
     assert (run / f"{MAZE}.zip").is_file() and (run / "rl_model_512_steps.zip").is_file()
     config = dict(yaml.load((run / MAZE / "config.yml").read_text(), Loader=yaml.UnsafeLoader))  # zoo's OrderedDict
@@ -61,25 +48,9 @@ def test_zoo_train_then_enjoy_then_continue(algo, tmp_path):
     assert evaluations["timesteps"].tolist() == [256, 512]
     assert np.all(evaluations["results"] < 0)  # ground truth: minus the distance to the goal
     assert list((tmp_path / "tb").rglob("events.out.tfevents*"))
-    out = zoo(
-        "sb3_odirl.enjoy", "--algo", algo, "--env", MAZE, "-f", str(logs), "-n", "300", "--no-render", "--deterministic"
-    )
+    out = zoo_enjoy(algo, logs, "--deterministic")
     assert "Mean reward" in out
-    zoo(
-        "sb3_odirl.train",
-        "--algo",
-        algo,
-        "--env",
-        MAZE,
-        "-n",
-        "256",
-        "--log-folder",
-        str(logs),
-        "-i",
-        str(run / f"{MAZE}.zip"),
-        "-params",
-        *params,
-    )
+    zoo_train(algo, "-n", "256", "--log-folder", str(logs), "-i", str(run / f"{MAZE}.zip"), "-params", *params)
     from sb3_odirl.zoo import OUR_ALGOS
 
     continued = OUR_ALGOS[algo].load(logs / algo / f"{MAZE}_2" / f"{MAZE}.zip")
@@ -88,36 +59,9 @@ def test_zoo_train_then_enjoy_then_continue(algo, tmp_path):
 
 def test_zoo_optimize_two_trials_with_shared_storage(tmp_path):
     storage = f"sqlite:///{tmp_path / 'study.db'}"
-    out = zoo(
-        "sb3_odirl.train",
-        "--algo",
-        "odirl",
-        "--env",
-        MAZE,
-        "-n",
-        "256",
-        "--log-folder",
-        str(tmp_path),
-        "-optimize",
-        "--n-trials",
-        "2",
-        "--n-jobs",
-        "1",
-        "--sampler",
-        "random",
-        "--pruner",
-        "none",
-        "--storage",
-        storage,
-        "--study-name",
-        "odirl-test",
-        "--eval-episodes",
-        "1",
-        "-params",
-        *TINY,
-        *TINY_ODIRL,
-        timeout=600,
-    )
+    flags = "-n 256 -optimize --n-trials 2 --n-jobs 1 --sampler random --pruner none --eval-episodes 1".split()
+    out = zoo_train("odirl", *flags, "--log-folder", str(tmp_path), "--storage", storage, "--study-name", "odirl-test",
+                    "-params", *TINY, *TINY_ODIRL, timeout=600)  # fmt: skip
     assert re.search(r"Number of finished trials:\s+2", out)
     import optuna
 
@@ -180,24 +124,10 @@ def test_argv_gets_the_resolved_conf_file():
 
 def test_zoo_normalize_true_saves_and_reuses_the_statistics(tmp_path):
     logs = tmp_path / "logs"
-    zoo(
-        "sb3_odirl.train",
-        "--algo",
-        "odirl",
-        "--env",
-        MAZE,
-        "-n",
-        "256",
-        "--seed",
-        "1",
-        "--log-folder",
-        str(logs),
-        "-params",
-        *TINY,
-        *TINY_ODIRL,
-        "normalize:True",
+    zoo_train(
+        "odirl", "-n", "256", "--seed", "1", "--log-folder", str(logs), "-params", *TINY, *TINY_ODIRL, "normalize:True"
     )
     run = logs / "odirl" / f"{MAZE}_1"
     assert (run / MAZE / "vecnormalize.pkl").is_file()
-    out = zoo("sb3_odirl.enjoy", "--algo", "odirl", "--env", MAZE, "-f", str(logs), "-n", "300", "--no-render")
+    out = zoo_enjoy("odirl", logs)
     assert "Mean reward" in out
