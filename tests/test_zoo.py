@@ -59,7 +59,8 @@ def test_zoo_train_then_enjoy_then_continue(algo, tmp_path):
 
 def test_zoo_optimize_two_trials_with_shared_storage(tmp_path):
     storage = f"sqlite:///{tmp_path / 'study.db'}"
-    flags = "-n 256 -optimize --n-trials 2 --n-jobs 1 --sampler random --pruner none --eval-episodes 1".split()
+    # --seed also seeds the sampler: the same two trials every run.
+    flags = "-n 256 --seed 0 -optimize --n-trials 2 --n-jobs 1 --sampler random --pruner none --eval-episodes 1".split()
     out = zoo_train("odirl", *flags, "--log-folder", str(tmp_path), "--storage", storage, "--study-name", "odirl-test",
                     "-params", *TINY, *TINY_ODIRL, timeout=600)  # fmt: skip
     assert re.search(r"Number of finished trials:\s+2", out)
