@@ -36,7 +36,13 @@ DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
 
 
 def train_and_evaluate(
-    label: str, seed: int, n_timesteps: int | None, n_evals: int, n_episodes: int, out_dir: str
+    label: str,
+    seed: int,
+    n_timesteps: int | None,
+    n_evals: int,
+    n_episodes: int,
+    out_dir: str,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train one method; evaluate it in the target ``n_evals`` times during training. Runs in a worker."""
     import torch as th
@@ -46,9 +52,10 @@ def train_and_evaluate(
     from sb3_odirl.zoo_config import model_kwargs
 
     th.set_num_threads(1)
-    algo, overrides = METHODS[label]
+    algo, method_overrides = METHODS[label]
     budget, policy, kwargs = model_kwargs(algo, ENV_ID)
-    kwargs.update({k: v for k, v in overrides.items()})
+    kwargs.update({k: v for k, v in method_overrides.items()})
+    kwargs.update(overrides or {})
     if kwargs.get("alpha", 0) is None:
         kwargs.pop("alpha")
     budget = n_timesteps or budget

@@ -14,6 +14,8 @@ import json
 import pathlib
 import time
 
+import yaml
+
 from sb3_odirl.demo import METHODS, train_and_evaluate
 from sb3_odirl.demos import provenance
 
@@ -32,16 +34,25 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--evals", type=int, default=4)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--out", default="benchmarks/maze")
+    parser.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override YAML hyperparameters, e.g. ent_coef=0.01 (values parsed as YAML)",
+    )
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     started = time.time()
     for seed in (int(s) for s in args.seeds.split(",")):
         for label in args.methods:
             path = run_file(out, label, seed)
             if path.exists():
                 continue
-            r = train_and_evaluate(label, seed, args.n_timesteps, args.evals, args.episodes, "/tmp")
+            r = train_and_evaluate(label, seed, args.n_timesteps, args.evals, args.episodes, "/tmp", overrides)
+            r["overrides"] = overrides
             path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
             print(label, seed, r["final"], flush=True)
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
