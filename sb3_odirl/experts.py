@@ -55,6 +55,22 @@ def latest_checkpoint(folder: pathlib.Path) -> tuple[pathlib.Path, int] | None:
     return path, steps
 
 
+class LatestBufferCheckpoint(CheckpointCallback):
+    """SB3's CheckpointCallback that keeps only the newest replay buffer (each is ~100 MB for Ant).
+
+    Model checkpoints are all kept (a few MB each); only the newest buffer is needed to resume.
+    """
+
+    def _on_step(self) -> bool:
+        result = super()._on_step()
+        if self.save_replay_buffer and self.n_calls % self.save_freq == 0:
+            newest = self._checkpoint_path("replay_buffer_", extension="pkl")
+            for old in pathlib.Path(self.save_path).glob("rl_model_replay_buffer_*_steps.pkl"):
+                if old != pathlib.Path(newest):
+                    old.unlink()
+        return result
+
+
 class ResumableEvalCallback(EvalCallback):
     """SB3's EvalCallback that carries earlier evaluations (and the best score) across a resume.
 
@@ -135,7 +151,7 @@ def train_expert(
 
     callbacks = CallbackList(
         [
-            CheckpointCallback(save_freq, str(folder / "checkpoints"), save_replay_buffer=True),
+            LatestBufferCheckpoint(save_freq, str(folder / "checkpoints"), save_replay_buffer=True),
             ResumableEvalCallback(
                 eval_env,
                 n_eval_episodes=n_eval_episodes,

@@ -58,6 +58,9 @@ def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root
     kwargs = dict(log_folder=logs, eval_freq=300, n_eval_episodes=1, save_freq=300, verbose=0, config=tiny_config)
     folder = train_expert("OdirlPointMaze", seed=1, **kwargs)
     assert latest_checkpoint(folder)[1] == 600
+    # Every model checkpoint is kept, only the newest replay buffer.
+    assert sorted(p.name for p in (folder / "checkpoints").glob("*.pkl")) == ["rl_model_replay_buffer_600_steps.pkl"]
+    assert (folder / "checkpoints" / "rl_model_300_steps.zip").is_file()
     evaluations = np.load(folder / "evaluations.npz")["timesteps"].tolist()
     assert evaluations == [300, 600]
     # Resume to a larger budget: it continues from 600 steps with the replay buffer, not from 0.
