@@ -420,6 +420,7 @@ class ODIRL(AIRLFacade):
             source_venv=self.source_env,
             dynamics=self.dynamics,
             source_ratio=self.source_ratio,
+            seed=self.seed,
             **self.odirl_kwargs,
             **kwargs,
         )

@@ -66,6 +66,20 @@ def test_alpha_zero_is_exactly_imitation_airl(maze_demos):
     np.testing.assert_array_equal(airl.predict(obs, deterministic=True)[0], odirl.predict(obs, deterministic=True)[0])
 
 
+def test_same_seed_same_odirl_run_with_dd_active(maze_demos):
+    def run():
+        model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=5, alpha=10.0, **TINY, **TINY_DD)
+        losses = record_disc_losses(model)
+        model.learn(3 * 256)
+        assert model.trainer.dd_active
+        d = model.dynamics
+        return losses, d.source_buffer.observations[: d.n_source, 0].copy()
+
+    (losses_a, source_a), (losses_b, source_b) = run(), run()
+    np.testing.assert_array_equal(source_a, source_b)  # the source rollouts are seeded
+    assert losses_a == losses_b
+
+
 def test_dd_logit_offsets_by_correction():
     dd_e, dd_g = th.tensor([-30.0, -1.0, 0.5, 25.0]), th.tensor([2.0, -12.0, 0.0, 4.0])
     e, g = dd_logit_offsets(dd_e, dd_g, alpha=2.0, correction="paper", dd_clip=10)
