@@ -182,14 +182,15 @@ def bundle(
     shutil.rmtree(out / DEMONSTRATIONS_DIR, ignore_errors=True)
     demos_tmp.rename(out / DEMONSTRATIONS_DIR)
     expert_tmp.replace(out / EXPERT_FILE)
+    source_stats = source.stats()
     stats = {
         "pair": pair.name,
-        "source": source.stats(),
+        "source": source_stats,
         "target": target.stats(),
         "demonstrations": {
             "path": DEMONSTRATIONS_DIR,
             "episodes": n_episodes,
-            "transitions": source.stats()["transitions"],
+            "transitions": source_stats["transitions"],
             "deterministic_expert": True,
             "observations": "raw (no normalization)",
         },

@@ -403,14 +403,7 @@ class ODIRL(AIRLFacade):
             if self.pair is None:
                 raise ValueError("Pass `source_ratio=` (target steps per source step) for an unregistered env.")
             ratio = self.pair.source_ratio
-        self.source_ratio = ratio
-        validate_odirl_args(
-            source_ratio=ratio,
-            **{
-                k: self.odirl_kwargs[k]
-                for k in ("alpha", "correction", "dd_clip", "source_budget", "classifier_updates_per_round")
-            },
-        )
+        self.source_ratio = ratio  # a given ratio was validated in __init__; the pairs' are 30 or 100
         self.dynamics = DynamicsDifference(
             self.env.observation_space, self.env.action_space, seed=self.seed, **self.classifier_kwargs
         )
