@@ -91,10 +91,18 @@ class DomainClassifiers(th.nn.Module):
         self.sa = th.nn.Sequential(*create_mlp(obs_dim + act_dim, 2, list(hidden_sizes)))
         self.sas_head = th.nn.Sequential(*create_mlp(2 * obs_dim + act_dim, 2, list(hidden_sizes)))
 
-    def forward(self, obs: th.Tensor, act: th.Tensor, next_obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Return ``(sa_logits, sas_logits)``, each of shape (N, 2)."""
+    def forward(
+        self, obs: th.Tensor, act: th.Tensor, next_obs: th.Tensor, detach_sa: bool = False
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Return ``(sa_logits, sas_logits)``, each of shape (N, 2).
+
+        With ``detach_sa`` the SA logits enter the SAS logits without gradient, so
+        the SAS loss trains only the residual head, as in the paper's code
+        (``cross_entropy(sas + sa.detach())``); the values are the same either way.
+        """
         sa_logits = self.sa(th.cat([obs, act], dim=1))
-        sas_logits = sa_logits + self.sas_head(th.cat([obs, act, next_obs], dim=1))
+        sa_part = sa_logits.detach() if detach_sa else sa_logits
+        sas_logits = sa_part + self.sas_head(th.cat([obs, act, next_obs], dim=1))
         return sa_logits, sas_logits
 
 
@@ -117,10 +125,12 @@ class DynamicsDifference:
     :param hidden_sizes: hidden widths of both classifiers (the paper's code: 256x256).
     :param learning_rate: Adam step size of the classifiers (DARC: 3e-4).
     :param input_noise: std of the Gaussian noise added to the (preprocessed) inputs
-        (s, a, s') while training. DARC uses 1.0; on the analytic linear-Gaussian task of
-        ``tests/test_dynamics.py`` (s' noise std 0.5) 1.0 cut the correlation of DD with
-        the truth to 0.58, against 0.98 at 0.1, hence the default 0.1.
-    :param batch_size: transitions drawn from *each* buffer per update.
+        (s, a, s') while training. The paper's code trains without noise (the default);
+        DARC uses 1.0, which on the analytic linear-Gaussian task of
+        ``tests/test_dynamics.py`` (s' noise std 0.5) cut the correlation of DD with the
+        truth to about 0.6 (``benchmarks/speed.json``, ``dd_quality``).
+    :param batch_size: transitions drawn from *each* buffer per update (the paper's
+        code: 64).
     :param buffer_size: capacity of each of the two replay buffers.
     :param dd_noise: std of input noise when evaluating ``dd``; 0 (no noise) by
         default. The paper's code evaluates with noise 0.01.
@@ -134,8 +144,8 @@ class DynamicsDifference:
         action_space: spaces.Space,
         hidden_sizes: Sequence[int] = (256, 256),
         learning_rate: float = 3e-4,
-        input_noise: float = 0.1,
-        batch_size: int = 256,
+        input_noise: float = 0.0,
+        batch_size: int = 64,
         buffer_size: int = 1_000_000,
         dd_noise: float = 0.0,
         device: th.device | str = "auto",
@@ -231,7 +241,8 @@ class DynamicsDifference:
         """Run ``n_updates`` Adam steps on ``loss_SA + loss_SAS``; return the last losses and accuracies.
 
         Each step draws ``batch_size`` transitions from each buffer (label source / target)
-        and adds ``input_noise`` Gaussian noise to the inputs.
+        and adds ``input_noise`` Gaussian noise to the inputs. The SAS loss trains only
+        the residual head (the SA logits enter it detached), as in the paper's code.
         """
         if self.n_source == 0 or self.n_target == 0:
             raise RuntimeError(
@@ -247,7 +258,7 @@ class DynamicsDifference:
                 th.cat([src.actions, tgt.actions]),
                 th.cat([src.next_observations, tgt.next_observations]),
             )
-            sa_logits, sas_logits = self.classifiers(*self._noisy(inputs, self.input_noise))
+            sa_logits, sas_logits = self.classifiers(*self._noisy(inputs, self.input_noise), detach_sa=True)
             sa_loss = th.nn.functional.cross_entropy(sa_logits, labels)
             sas_loss = th.nn.functional.cross_entropy(sas_logits, labels)
             self.optimizer.zero_grad()

@@ -99,6 +99,8 @@ class ODIRLTrainer(AIRL):
     :param source_ratio: target steps per source step (the paper's ``r``).
     :param source_budget: cap on source steps; None for none.
     :param classifier_updates_per_round: classifier gradient steps after each generator round.
+        The paper's code takes 100 per 10,000-step iteration, one per 100 target steps: 20 for
+        the 2048-step rounds of PPO's default (``n_steps * n_envs``).
     :param dd_warmup_source: DD stays off until the source buffer holds this many transitions.
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param dd_log_samples: expert transitions on which DD and its support are logged each round.
@@ -123,7 +125,7 @@ class ODIRLTrainer(AIRL):
         dd_clip: float = 10.0,
         source_ratio: float = 30,
         source_budget: int | None = None,
-        classifier_updates_per_round: int = 100,
+        classifier_updates_per_round: int = 20,
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         dd_log_samples: int = 1024,
@@ -334,7 +336,7 @@ class ODIRL(AIRLFacade):
     :param source_ratio: target steps per source step; default the pair's (the paper's r).
     :param source_budget: cap on source steps; None for none.
     :param classifier_updates_per_round: classifier updates after each generator round
-        (the paper's code: 100).
+        (the paper's code: one per 100 target steps, so 20 for 2048-step rounds).
     :param dd_warmup_source: DD stays off until the source buffer holds this many transitions...
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param classifier_kwargs: passed to :class:`~sb3_odirl.dynamics.DynamicsDifference`
@@ -357,7 +359,7 @@ class ODIRL(AIRLFacade):
         dd_clip: float = 10.0,
         source_ratio: float | None = None,
         source_budget: int | None = None,
-        classifier_updates_per_round: int = 100,
+        classifier_updates_per_round: int = 20,
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         classifier_kwargs: dict[str, Any] | None = None,

@@ -20,7 +20,9 @@ def test_speed_benchmark_writes_its_json(tmp_path):
     odirl = result["runs"][2]
     assert "classifiers" in odirl["share"] and odirl["source_steps"] == 2048 // 30
     assert result["runs"][1]["ratio_to_AIRL"] == 1.0
-    assert [q["updates_per_round"] for q in result["dd_quality"]] == [100, 5, 100]
-    assert [q["input_noise"] for q in result["dd_quality"]] == [0.1, 0.1, 1.0]
+    # odirl.yml's schedule and classifiers, the one asked for, then DARC's training noise.
+    assert [q["updates_per_round"] for q in result["dd_quality"]] == [20, 5, 20]
+    assert [q["input_noise"] for q in result["dd_quality"]] == [0.0, 0.0, 1.0]
+    assert {q["batch_size"] for q in result["dd_quality"]} == {64}
     assert len(result["dd_quality"][0]["corr_by_round"]) == 2
     assert result["provenance"]["commit"]

@@ -109,6 +109,21 @@ def test_dd_from_logits_is_the_residual_heads_log_odds():
     th.testing.assert_close(dd, expected)
 
 
+def test_sas_loss_trains_only_the_residual_head():
+    """As in the paper's code, q_SA is fitted by the SA loss alone: the SAS loss leaves it untouched."""
+    rng = np.random.default_rng(0)
+    est = DynamicsDifference(BOX2, ACT2, seed=0)
+    est.add_source(*linear_gaussian(B_SOURCE, 256, rng))
+    est.add_target(*linear_gaussian(B_TARGET, 256, rng))
+    s, a, s2 = (th.as_tensor(x, dtype=th.float32) for x in linear_gaussian(B_TARGET, 64, rng))
+    sa_logits, sas_logits = est.classifiers(s, a, s2, detach_sa=True)
+    th.nn.functional.cross_entropy(sas_logits, th.ones(64, dtype=th.long)).backward()
+    assert all(p.grad is None for p in est.classifiers.sa.parameters())
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in est.classifiers.sas_head.parameters())
+    # The values do not depend on the detach, only the gradients.
+    assert th.equal(sas_logits, est.classifiers(s, a, s2)[1])
+
+
 def test_same_seed_same_estimate_and_global_rngs_untouched():
     np_state, th_state = np.random.get_state()[1].copy(), th.random.get_rng_state().clone()  # noqa: NPY002 (the legacy global RNG is the point)
     s, a, s2 = held_out(B_TARGET, n=100)

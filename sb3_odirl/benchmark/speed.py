@@ -6,8 +6,9 @@ entry, the AIRL facade's defaults otherwise):
 
 - PPO on the ground-truth reward (the oracle, no discriminator);
 - imitation's AIRL;
-- ODIRL at the paper's source ratio, with the paper's 100 classifier updates per
-  round and with each cheaper schedule of ``--schedules``;
+- ODIRL as ``zoo_configs/odirl.yml`` sets it (the paper's source ratio and its code's
+  classifier schedule, one update per 100 target steps), and with each other schedule
+  of ``--schedules`` classifier updates per round;
 
 and splits each run's wall time into simulation (target and source env steps),
 discriminator, classifiers, PPO updates and the rest (mostly policy inference).
@@ -85,10 +86,14 @@ class TimedVecEnv(VecEnvWrapper):
             return self.venv.step_wait()
 
 
-def generator_settings(pair: odirl_envs.EnvPair) -> tuple[str, dict[str, Any]]:
-    """Policy and shared generator/discriminator kwargs for a pair (its AIRL entry, if any)."""
+def method_settings(algo: str, pair: odirl_envs.EnvPair) -> tuple[str, dict[str, Any]]:
+    """Policy and kwargs of ``algo`` (``"airl"`` or ``"odirl"``) for a pair, from its zoo_configs entry.
+
+    AIRL's entry holds the generator and discriminator that every method shares; ODIRL's
+    inherits it and adds ODIRL's own keys (alpha, classifiers, schedule).
+    """
     try:
-        _, policy, kwargs = model_kwargs("airl", pair.target_id)
+        _, policy, kwargs = model_kwargs(algo, pair.target_id)
     except KeyError:
         policy, kwargs = "MlpPolicy", {"n_envs": 8, "n_steps": 256}
     return policy, kwargs
@@ -98,7 +103,7 @@ def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[
     """Train one method for ``rounds`` generator rounds; return its timing breakdown."""
     from stable_baselines3.common.env_util import make_vec_env
 
-    policy, kwargs = generator_settings(pair)
+    policy, kwargs = method_settings("odirl" if method.startswith("ODIRL") else "airl", pair)
     timers = Timers()
     n_envs = kwargs.pop("n_envs", 1)
     env = TimedVecEnv(make_vec_env(pair.target_id, n_envs=n_envs, seed=seed), timers)
@@ -113,8 +118,8 @@ def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[
         cls = ODIRL if method.startswith("ODIRL") else AIRL
         if cls is ODIRL:
             kwargs["source_env"] = TimedVecEnv(make_vec_env(pair.source_id, n_envs=1, seed=seed + 1), timers)
-            kwargs["source_ratio"] = pair.source_ratio
-        model = cls(policy, env, demonstrations=_demos(pair), seed=seed, **kwargs, **extra)
+            kwargs.setdefault("source_ratio", pair.source_ratio)
+        model = cls(policy, env, demonstrations=_demos(pair), seed=seed, **{**kwargs, **extra})
         timers.wrap(model.generator, "train", "ppo_update")
         timers.wrap(model.trainer, "train_disc", "discriminator")
         if cls is ODIRL:
@@ -158,14 +163,17 @@ def dd_quality_by_schedule(
     source_ratio: int,
     per_round: int,
     seed: int = 0,
-    input_noise: float | None = None,
+    classifier_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """How well DD tracks the analytic DD, round by round, when data arrives as in ODIRL.
 
     Each round adds ``per_round`` target and ``per_round // source_ratio`` source
-    transitions, then trains ``updates_per_round`` steps. The pair is
-    ``tests/test_dynamics.py``'s: s' = s + B a + 0.5 eps, with B differing between domains.
+    transitions, then trains ``updates_per_round`` steps of a
+    :class:`~sb3_odirl.dynamics.DynamicsDifference` built with ``classifier_kwargs``.
+    The pair is ``tests/test_dynamics.py``'s: s' = s + B a + 0.5 eps, with B differing
+    between domains.
     """
+    classifier_kwargs = dict(classifier_kwargs or {})
     b_source, b_target, sigma = np.eye(2), np.array([[0.5, 0.0], [0.0, 1.5]]), 0.5
     rng = np.random.default_rng(seed)
 
@@ -179,8 +187,7 @@ def dd_quality_by_schedule(
         return -0.5 * np.sum((test[2] - test[0] - test[1] @ b.T) ** 2, axis=1) / sigma**2
 
     truth = log_p(b_target) - log_p(b_source)
-    noise = {} if input_noise is None else {"input_noise": input_noise}
-    est = DynamicsDifference(spaces.Box(-np.inf, np.inf, (2,)), spaces.Box(-1, 1, (2,)), seed=seed, **noise)
+    est = DynamicsDifference(spaces.Box(-np.inf, np.inf, (2,)), spaces.Box(-1, 1, (2,)), seed=seed, **classifier_kwargs)
     curve, started = [], time.perf_counter()
     for _ in range(rounds):
         est.add_target(*data(b_target, per_round))
@@ -193,6 +200,7 @@ def dd_quality_by_schedule(
     return {
         "updates_per_round": updates_per_round,
         "input_noise": est.input_noise,
+        "batch_size": est.batch_size,
         **reach,
         "corr_by_round": curve,
         "classifier_s_per_round": round((time.perf_counter() - started) / rounds, 4),
@@ -204,7 +212,13 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.speed", description=__doc__)
     parser.add_argument("--pairs", nargs="*", default=list(odirl_envs.PAIRS))
     parser.add_argument("--rounds", type=int, default=6, help="generator rounds timed per method")
-    parser.add_argument("--schedules", type=int, nargs="*", default=[10, 25], help="cheaper classifier updates/round")
+    parser.add_argument(
+        "--schedules",
+        type=int,
+        nargs="*",
+        default=[5, 10, 100],
+        help="classifier updates/round to compare with odirl.yml's (100: five times the paper's rate)",
+    )
     parser.add_argument("--dd-rounds", type=int, default=40, help="rounds of the DD-quality study")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="benchmarks/speed.json")
@@ -214,7 +228,7 @@ def main(argv: list[str] | None = None) -> None:
     runs = []
     for name in args.pairs:
         pair = odirl_envs.PAIRS[name]
-        methods = [("PPO", {}), ("AIRL", {}), ("ODIRL", {"classifier_updates_per_round": 100})]
+        methods = [("PPO", {}), ("AIRL", {}), ("ODIRL", {})]  # ODIRL: odirl.yml's schedule
         methods += [(f"ODIRL-{k}", {"classifier_updates_per_round": k}) for k in args.schedules]
         results = {m: time_method(m, pair, args.rounds, extra, args.seed) for m, extra in methods}
         for m, r in results.items():
@@ -226,11 +240,21 @@ def main(argv: list[str] | None = None) -> None:
                 flush=True,
             )
             runs.append(r)
-    quality = [dd_quality_by_schedule(k, args.dd_rounds, 30, 2048, args.seed) for k in [100, *args.schedules]]
-    quality.append(dd_quality_by_schedule(100, args.dd_rounds, 30, 2048, args.seed, input_noise=1.0))  # DARC's
+    # DD quality with the PointMaze entry's classifiers and ratio, data arriving in 2048-step rounds.
+    _, odirl = method_settings("odirl", odirl_envs.PAIRS["OdirlPointMaze"])
+    default, clf = odirl.get("classifier_updates_per_round", 20), odirl.get("classifier_kwargs", {})
+    ratio = odirl.get("source_ratio", 30)
+    quality = [
+        dd_quality_by_schedule(k, args.dd_rounds, ratio, 2048, args.seed, clf) for k in [default, *args.schedules]
+    ]
+    darc = {**clf, "input_noise": 1.0}  # DARC's training noise, at odirl.yml's schedule
+    quality.append(dd_quality_by_schedule(default, args.dd_rounds, ratio, 2048, args.seed, darc))
     for q in quality:
         reach = ", ".join(f"{c}: {q[f'rounds_to_corr_{c}']}" for c in (0.8, 0.85, 0.9))
-        print(f"DD quality: {q['updates_per_round']} updates/round, noise {q['input_noise']}: rounds to corr {reach}")
+        print(
+            f"DD quality: {q['updates_per_round']} updates/round, noise {q['input_noise']}, batch {q['batch_size']}: "
+            f"rounds to corr {reach}"
+        )
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     result = {
