@@ -112,7 +112,8 @@ def sample_odirl_params(trial: Any, n_actions: int, n_envs: int, additional_args
     params["alpha"] = trial.suggest_float("alpha", 0.1, 100.0, log=True)
     params["correction"] = trial.suggest_categorical("correction", list(CORRECTIONS))
     params["source_ratio"] = trial.suggest_categorical("source_ratio", [10, 30, 100])
-    params["classifier_updates_per_round"] = trial.suggest_categorical("classifier_updates_per_round", [5, 10, 20, 50, 100])
+    updates = [5, 10, 20, 50, 100]  # 20: the paper's code's rate for 2048-step rounds
+    params["classifier_updates_per_round"] = trial.suggest_categorical("classifier_updates_per_round", updates)
     return params
 
 

@@ -116,7 +116,7 @@ def test_sas_loss_trains_only_the_residual_head():
     est.add_source(*linear_gaussian(B_SOURCE, 256, rng))
     est.add_target(*linear_gaussian(B_TARGET, 256, rng))
     s, a, s2 = (th.as_tensor(x, dtype=th.float32) for x in linear_gaussian(B_TARGET, 64, rng))
-    sa_logits, sas_logits = est.classifiers(s, a, s2, detach_sa=True)
+    _, sas_logits = est.classifiers(s, a, s2, detach_sa=True)
     th.nn.functional.cross_entropy(sas_logits, th.ones(64, dtype=th.long)).backward()
     assert all(p.grad is None for p in est.classifiers.sa.parameters())
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in est.classifiers.sas_head.parameters())
