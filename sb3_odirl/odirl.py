@@ -274,7 +274,9 @@ class ODIRLTrainer(AIRL):
             )
             return th.as_tensor(self.dynamics.dd(*arrays), dtype=th.float32, device=device)
 
-        return dd_logit_offsets(dd(expert), dd(gen), self.alpha, self.correction, self.dd_clip)
+        # Only "consistent" puts DD on generator logits; the others need no DD there.
+        dd_gen = dd(gen) if self.correction == "consistent" else th.zeros(len(gen["obs"]), device=device)
+        return dd_logit_offsets(dd(expert), dd_gen, self.alpha, self.correction, self.dd_clip)
 
     def logits_expert_is_high(
         self,
