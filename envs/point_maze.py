@@ -171,6 +171,30 @@ def cell_center(env: gym.Env, cell: Sequence[int]) -> np.ndarray:
     return env.unwrapped.maze.cell_rowcol_to_xy(np.array(cell)).astype(np.float64)
 
 
+def replay_transitions(env: gym.Env, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The next observations ``env``'s own dynamics give from each ``(s, a)``.
+
+    The point's state is set to each flat observation ``(x, y, vx, vy)`` and the
+    simulator is stepped once with the action; everything else of the env (episode
+    step count, reward) is left alone. PointMaze's dynamics are deterministic, so a
+    recorded transition ``(s, a, s')`` is feasible in ``env`` exactly when the replay
+    gives ``s'`` back: for source demonstrations in the target, where it does not, the
+    true ``DD`` is ``-inf``, and elsewhere 0.
+
+    :param env: an OdirlPointMaze env (any wrapping); reset it before the first call.
+    :param obs: observations, shape (N, 4).
+    :param actions: actions, shape (N, 2).
+    :return: next observations, shape (N, 4).
+    """
+    point = env.unwrapped.point_env
+    obs, actions = np.asarray(obs, dtype=np.float64), np.asarray(actions)
+    out = np.empty_like(obs)
+    for i in range(len(obs)):
+        point.set_state(obs[i, :2].copy(), obs[i, 2:4].copy())
+        out[i] = point.step(actions[i])[0]
+    return out
+
+
 class WaypointController:
     """A scripted PD controller that visits cell centres in order; for tests and sanity checks.
 

@@ -108,7 +108,40 @@ def dd_diagnostics(model: Any) -> dict[str, float]:
         "dd_gap_mean": float(dd[in_gap].mean()) if in_gap.any() else float("nan"),
         "gap_transitions": int(in_gap.sum()),
         "expert_support": model.trainer.expert_support(),
+        **dd_on_infeasible(obs, acts, next_obs, dd),
     }
+
+
+def dd_on_infeasible(
+    obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray, dd: np.ndarray, tol: float = 1e-6
+) -> dict[str, float]:
+    """DD against the truth on expert transitions: 0 where the target can make them, -inf where not.
+
+    Each expert transition is replayed in a fresh target env
+    (:func:`odirl_envs.point_maze.replay_transitions`); it is infeasible there when the
+    replay misses the recorded s' by more than ``tol``. ``dd_infeasible_auc`` is the
+    probability that a random infeasible transition gets a lower DD than a random
+    feasible one: 1 for an estimator that ranks them right, 0.5 for a blind one.
+    """
+    import gymnasium as gym
+
+    from odirl_envs.point_maze import replay_transitions
+
+    target_env = gym.make(ENV_ID)
+    target_env.reset(seed=0)
+    infeasible = np.abs(replay_transitions(target_env, obs, acts) - next_obs).max(axis=1) > tol
+    target_env.close()
+    result = {"infeasible_share": float(infeasible.mean())}
+    if infeasible.any() and not infeasible.all():
+        bad, good = dd[infeasible], dd[~infeasible]
+        lower = (bad[:, None] < good[None, :]).mean()  # all pairs: a few thousand by a few hundred
+        ties = (bad[:, None] == good[None, :]).mean()
+        result.update(
+            dd_infeasible_mean=float(bad.mean()),
+            dd_feasible_mean=float(good.mean()),
+            dd_infeasible_auc=float(lower + 0.5 * ties),
+        )
+    return result
 
 
 def reward_grid(model: Any, resolution: int = 60) -> dict[str, Any]:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 from sb3_odirl.benchmark.speed import main
 
 
@@ -26,3 +28,25 @@ def test_speed_benchmark_writes_its_json(tmp_path):
     assert {q["batch_size"] for q in result["dd_quality"]} == {64}
     assert len(result["dd_quality"][0]["corr_by_round"]) == 2
     assert result["provenance"]["commit"]
+
+
+def test_dd_expert_report_of_a_saved_model(tmp_path):
+    from sb3_odirl import ODIRL
+    from sb3_odirl.benchmark.dd_expert import main as dd_expert_main
+
+    model = ODIRL(
+        "MlpPolicy",
+        "OdirlPointMaze-target-v0",
+        seed=0,
+        n_steps=256,
+        policy_kwargs=dict(net_arch=[8]),
+        classifier_updates_per_round=2,
+    )
+    model.learn(512)
+    model.save(tmp_path / "odirl.zip")
+    out = tmp_path / "dd.json"
+    dd_expert_main([str(tmp_path / "odirl.zip"), "--out", str(out)])
+    (row,) = json.loads(out.read_text())["models"]
+    assert row["transitions"] == 50 * 300 and row["classifier_updates"] == model.dynamics.n_updates == 4
+    assert 0.01 < row["infeasible_share"] < 0.2  # the expert's way through the gap
+    assert 0.0 <= row["dd_infeasible_auc"] <= 1.0 and np.isfinite(row["dd_infeasible_mean"])

@@ -17,7 +17,13 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import odirl_envs
 from odirl_envs.locomotion import DisabledActuators, hind_leg_actuators
-from odirl_envs.point_maze import SOURCE_GAP_PATH, TARGET_DETOUR_PATH, WaypointController, cell_center
+from odirl_envs.point_maze import (
+    SOURCE_GAP_PATH,
+    TARGET_DETOUR_PATH,
+    WaypointController,
+    cell_center,
+    replay_transitions,
+)
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -222,6 +228,23 @@ def test_point_maze_same_dynamics_away_from_the_obstacle(make_env):
                 obs = env.step(down)[0]
             nexts.append(obs)
         assert np.allclose(nexts[0], nexts[1]) == same
+
+
+def test_replaying_source_demonstrations_finds_the_ones_the_target_forbids(make_env):
+    """Deterministic dynamics: the source replays its own demos exactly; the target misses near the gap."""
+    demos = odirl_envs.load_demonstrations("OdirlPointMaze")[:10]
+    obs = np.concatenate([t.obs[:-1] for t in demos])
+    acts = np.concatenate([t.acts for t in demos])
+    next_obs = np.concatenate([t.obs[1:] for t in demos])
+    source, target = make_env("OdirlPointMaze-source-v0"), make_env("OdirlPointMaze-target-v0")
+    for env in (source, target):
+        env.reset(seed=0)
+    np.testing.assert_allclose(replay_transitions(source, obs, acts), next_obs, atol=1e-9)
+    infeasible = np.abs(replay_transitions(target, obs, acts) - next_obs).max(axis=1) > 1e-6
+    assert 0.01 < infeasible.mean() < 0.2  # the expert's way through the gap, not the whole path
+    # Every infeasible transition starts next to the gap's cell, where the walls differ.
+    gap = cell_center(target, (2, 2))
+    assert np.all(np.abs(obs[infeasible, :2] - gap).max(axis=1) < 1.0)
 
 
 def test_point_maze_construction_leaves_no_temp_files(make_env):

@@ -3,7 +3,8 @@
 ``python -m sb3_odirl.benchmark.maze --seeds 100,101 --out benchmarks/maze_tuning`` trains each
 method of :data:`sb3_odirl.demo.METHODS` on each seed with the YAML settings (one process,
 resumable: finished runs are skipped), and writes one JSON per run plus ``summary.json``
-with every run's evaluations during training and provenance. Seeds 100-101 are the
+with every run's evaluations during training and provenance. The trained models go to
+``runs/maze_models/<out folder name>/`` (for :mod:`sb3_odirl.benchmark.dd_expert`). Seeds 100-101 are the
 tuning seeds; report on others.
 """
 
@@ -44,6 +45,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    models = pathlib.Path("runs/maze_models") / out.name  # the trained models, for later checks (dd_expert)
+    models.mkdir(parents=True, exist_ok=True)
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     started = time.time()
     for seed in (int(s) for s in args.seeds.split(",")):
@@ -51,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
             path = run_file(out, label, seed)
             if path.exists():
                 continue
-            r = train_and_evaluate(label, seed, args.n_timesteps, args.evals, args.episodes, "/tmp", overrides)
+            r = train_and_evaluate(label, seed, args.n_timesteps, args.evals, args.episodes, str(models), overrides)
             r["overrides"] = overrides
             path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
             print(label, seed, r["final"], flush=True)

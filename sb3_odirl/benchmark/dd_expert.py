@@ -1,0 +1,71 @@
+"""DD on the expert's transitions against the truth, for saved ODIRL models on OdirlPointMaze.
+
+``python -m sb3_odirl.benchmark.dd_expert runs/maze_models/maze_report/ODIRL_*.zip --out F``
+loads each model, evaluates its DD estimator on every bundled expert transition and
+compares it with the truth, which PointMaze's deterministic dynamics give exactly:
+DD is 0 on the transitions the target can make and -inf on those it cannot (found by
+replaying each one in the target, :func:`sb3_odirl.demo.dd_on_infeasible`). Writes
+one JSON with a row per model and provenance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+from typing import Any
+
+import numpy as np
+
+from sb3_odirl.demo import dd_on_infeasible
+from sb3_odirl.demos import provenance
+
+
+def expert_dd_report(path: str | pathlib.Path) -> dict[str, Any]:
+    """One saved ODIRL model: DD on its expert transitions, split by feasibility in the target."""
+    from sb3_odirl import ODIRL
+
+    model = ODIRL.load(path)
+    trajectories = model.demonstrations
+    obs = np.concatenate([t.obs[:-1] for t in trajectories])
+    acts = np.concatenate([t.acts for t in trajectories])
+    next_obs = np.concatenate([t.obs[1:] for t in trajectories])
+    dd = model.dynamics.dd(obs, acts, next_obs)
+    return {
+        "model": str(path),
+        "correction": model.trainer.correction,
+        "alpha": model.trainer.alpha,
+        "classifier_updates": model.dynamics.n_updates,
+        "transitions": len(obs),
+        "dd_expert_mean": float(dd.mean()),
+        "dd_expert_std": float(dd.std()),
+        **dd_on_infeasible(obs, acts, next_obs, dd),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m sb3_odirl.benchmark.dd_expert MODEL.zip ... --out F``."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.dd_expert", description=__doc__)
+    parser.add_argument("models", nargs="+")
+    parser.add_argument("--out", required=True)
+    args = parser.parse_args(argv)
+    started = time.time()
+    rows = []
+    for path in args.models:
+        row = expert_dd_report(path)
+        nan = float("nan")
+        bad, good = row.get("dd_infeasible_mean", nan), row.get("dd_feasible_mean", nan)
+        print(
+            f"{pathlib.Path(path).name}: infeasible {row['infeasible_share']:.3f}, DD mean on infeasible "
+            f"{bad:+.2f} vs feasible {good:+.2f}, AUC {row.get('dd_infeasible_auc', nan):.3f}",
+            flush=True,
+        )
+        rows.append(row)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"models": rows, "provenance": provenance(started)}, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
