@@ -23,9 +23,10 @@ OdirlHalfCheetah-source-v0:
   buffer_size: 300000
 
 # Ant: 5e5 was not enough (evaluations at 410k-440k: 2722, 2423, 2392, 2516, with
-# episodes that still fall early), so 8e5 (rl-zoo trains Ant for 1e6).
+# episodes that still fall early); the best evaluation at 6e5 (3143) met the floor over
+# the bundle's 25 episodes (rl-zoo trains Ant for 1e6).
 OdirlAnt-source-v0:
-  n_timesteps: !!float 8e5
+  n_timesteps: !!float 6e5
   policy: 'MlpPolicy'
   learning_starts: 10000
   buffer_size: 500000
