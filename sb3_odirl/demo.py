@@ -43,8 +43,13 @@ def train_and_evaluate(
     n_episodes: int,
     out_dir: str,
     overrides: dict[str, Any] | None = None,
+    exact_dd: bool = False,
 ) -> dict[str, Any]:
-    """Train one method; evaluate it in the target ``n_evals`` times during training. Runs in a worker."""
+    """Train one method; evaluate it in the target ``n_evals`` times during training. Runs in a worker.
+
+    With ``exact_dd`` (a diagnostic, not a method: it needs both domains' simulators),
+    ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
+    """
     import torch as th
 
     from sb3_odirl import AIRL, ODIRL
@@ -62,6 +67,8 @@ def train_and_evaluate(
     cls = {"airl": AIRL, "odirl": ODIRL}[algo]
     started = time.time()
     model = cls(policy, ENV_ID, seed=seed, **kwargs)
+    if exact_dd and isinstance(model, ODIRL):
+        model.dynamics.dd = ExactMazeDD()  # type: ignore[method-assign]
     per_round = model.trainer.gen_train_timesteps
     rounds = budget // per_round
     points = sorted({max(1, round(rounds * (i + 1) / n_evals)) for i in range(n_evals)})
@@ -110,6 +117,38 @@ def dd_diagnostics(model: Any) -> dict[str, float]:
         "expert_support": model.trainer.expert_support(),
         **dd_on_infeasible(obs, acts, next_obs, dd),
     }
+
+
+class ExactMazeDD:
+    """The exact DD of OdirlPointMaze transitions, clipped to ``[-clip, clip]``, from replays in both mazes.
+
+    The mazes are deterministic, so DD is 0 where both make the transition, ``-inf``
+    (here ``-clip``) where only the source does, and ``+inf`` (``+clip``) where only the
+    target does. Called as ``DynamicsDifference.dd`` is.
+
+    :param clip: the value that stands for an infinite DD.
+    :param tol: largest replay error that still counts as the same next state.
+    """
+
+    def __init__(self, clip: float = 10.0, tol: float = 1e-6) -> None:
+        import gymnasium as gym
+
+        self.clip, self.tol = clip, tol
+        self.envs = {domain: gym.make(f"OdirlPointMaze-{domain}-v0") for domain in ("source", "target")}
+        for env in self.envs.values():
+            env.reset(seed=0)
+
+    def __call__(self, obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """DD in nats for N transitions, shape (N,)."""
+        from odirl_envs.point_maze import replay_transitions
+
+        miss = {
+            domain: np.abs(replay_transitions(env, obs, acts) - next_obs).max(axis=1) > self.tol
+            for domain, env in self.envs.items()
+        }
+        only_source = miss["target"] & ~miss["source"]
+        only_target = miss["source"] & ~miss["target"]
+        return np.where(only_source, -self.clip, np.where(only_target, self.clip, 0.0))
 
 
 def dd_on_infeasible(

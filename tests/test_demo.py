@@ -80,3 +80,25 @@ def test_dd_on_infeasible_scores_a_perfect_and_a_blind_estimator():
     assert oracle["dd_infeasible_auc"] == 1.0 and oracle["infeasible_share"] == blind["infeasible_share"]
     assert oracle["dd_infeasible_mean"] == -10.0 and oracle["dd_feasible_mean"] == 0.0
     assert dd_on_infeasible(obs, acts, next_obs, -truth)["dd_infeasible_auc"] == 0.0  # the wrong sign
+
+
+def test_exact_maze_dd_signs_where_the_walls_differ(make_env):
+    from conftest import set_mujoco_state
+
+    from odirl_envs.point_maze import cell_center
+    from sb3_odirl.demo import ExactMazeDD
+
+    exact = ExactMazeDD(clip=10.0)
+    down = np.array([0.0, -1.0], dtype=np.float32)
+    rows = []
+    for xy in (cell_center(exact.envs["source"], (3, 3)), cell_center(exact.envs["source"], (1, 2)) + [0.0, -0.45]):
+        for domain in ("source", "target"):
+            env = make_env(f"OdirlPointMaze-{domain}-v0")
+            env.reset(seed=0)
+            vel = np.array([0.0, -3.0])
+            set_mujoco_state(env, xy.copy(), vel.copy())
+            rows.append((np.concatenate([xy, vel]), down, env.step(down)[0]))
+    obs, acts, next_obs = (np.stack(col) for col in zip(*rows, strict=True))
+    # Far from the obstacle both mazes agree; just above the closed gap, falling in is source-only
+    # (DD = -inf, clipped) and bouncing off the wider obstacle is target-only (+inf).
+    np.testing.assert_array_equal(exact(obs, acts, next_obs), [0.0, 0.0, -10.0, 10.0])

@@ -42,6 +42,11 @@ def main(argv: list[str] | None = None) -> None:
         metavar="KEY=VALUE",
         help="override YAML hyperparameters, e.g. ent_coef=0.01 (values parsed as YAML)",
     )
+    parser.add_argument(
+        "--exact-dd",
+        action="store_true",
+        help="diagnostic: ODIRL uses the exact DD from replays in both mazes instead of its estimate",
+    )
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -54,8 +59,10 @@ def main(argv: list[str] | None = None) -> None:
             path = run_file(out, label, seed)
             if path.exists():
                 continue
-            r = train_and_evaluate(label, seed, args.n_timesteps, args.evals, args.episodes, str(models), overrides)
-            r["overrides"] = overrides
+            r = train_and_evaluate(
+                label, seed, args.n_timesteps, args.evals, args.episodes, str(models), overrides, args.exact_dd
+            )
+            r["overrides"], r["exact_dd"] = overrides, args.exact_dd
             path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
             print(label, seed, r["final"], flush=True)
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
