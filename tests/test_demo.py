@@ -91,7 +91,8 @@ def test_exact_maze_dd_signs_where_the_walls_differ(make_env):
     exact = ExactMazeDD(clip=10.0)
     down = np.array([0.0, -1.0], dtype=np.float32)
     rows = []
-    for xy in (cell_center(exact.envs["source"], (3, 3)), cell_center(exact.envs["source"], (1, 2)) + [0.0, -0.45]):
+    far, above_gap = cell_center(exact.envs["source"], (3, 3)), cell_center(exact.envs["source"], (1, 2))
+    for xy in (far, above_gap + np.array([0.0, -0.45])):
         for domain in ("source", "target"):
             env = make_env(f"OdirlPointMaze-{domain}-v0")
             env.reset(seed=0)
