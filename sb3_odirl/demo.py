@@ -287,7 +287,9 @@ def main(argv: list[str] | None = None) -> None:
             print(
                 f"{r['label']}: DD on expert data {d['dd_expert_mean']:+.2f} ± {d['dd_expert_std']:.2f} nats, "
                 f"in the closed gap {d['dd_gap_mean']:+.2f} ({d['gap_transitions']} transitions); "
-                f"expert (s, a) with classifier support: {d['expert_support']:.3f}"
+                f"expert (s, a) with classifier support: {d['expert_support']:.3f}; on the "
+                f"{d['infeasible_share']:.1%} the target forbids (true DD -inf) {d.get('dd_infeasible_mean', 0):+.2f}, "
+                f"elsewhere (true 0) {d.get('dd_feasible_mean', 0):+.2f}, AUC {d.get('dd_infeasible_auc', 0.5):.2f}"
             )
     print("\nDuring training (reached goal at any step / return):")
     for r in results:
