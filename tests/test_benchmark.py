@@ -50,3 +50,22 @@ def test_dd_expert_report_of_a_saved_model(tmp_path):
     assert row["transitions"] == 50 * 300 and row["classifier_updates"] == model.dynamics.n_updates == 4
     assert 0.01 < row["infeasible_share"] < 0.2  # the expert's way through the gap
     assert 0.0 <= row["dd_infeasible_auc"] <= 1.0 and np.isfinite(row["dd_infeasible_mean"])
+
+
+def test_maze_benchmark_writes_runs_and_resumes(tmp_path):
+    from sb3_odirl.benchmark.maze import main as maze_main
+
+    out, models = tmp_path / "maze", tmp_path / "models"
+    argv = ["--seeds", "0", "--methods", "ODIRL (expert_neg)", "-n", "2048", "--evals", "1", "--episodes", "1"]
+    argv += ["--out", str(out), "--models", str(models), "--exact-dd", "--set", "n_steps=128", "ent_coef=0.01"]
+    maze_main(argv)
+    run = json.loads((out / "ODIRL_(expert_neg)_seed0.json").read_text())
+    assert run["exact_dd"] and run["overrides"] == {"n_steps": 128, "ent_coef": 0.01}
+    assert run["final"]["target_steps"] == 2048 and run["source_steps"] == 2048 // 30
+    assert run["dd"]["dd_infeasible_auc"] == 1.0  # the exact DD ranks the forbidden transitions perfectly
+    assert (models / "ODIRL_expert_neg_seed0.zip").is_file()
+    first = (out / "ODIRL_(expert_neg)_seed0.json").stat().st_mtime_ns
+    maze_main(argv)  # resumable: a finished run is not trained again
+    assert (out / "ODIRL_(expert_neg)_seed0.json").stat().st_mtime_ns == first
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["runs"]) == 1 and summary["provenance"]["commit"]

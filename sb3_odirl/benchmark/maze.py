@@ -4,8 +4,8 @@
 method of :data:`sb3_odirl.demo.METHODS` on each seed with the YAML settings (one process,
 resumable: finished runs are skipped), and writes one JSON per run plus ``summary.json``
 with every run's evaluations during training and provenance. The trained models go to
-``runs/maze_models/<out folder name>/`` (for :mod:`sb3_odirl.benchmark.dd_expert`). Seeds 100-101 are the
-tuning seeds; report on others.
+``runs/maze_models/<out folder name>/`` or ``--models`` (for
+:mod:`sb3_odirl.benchmark.dd_expert`). Seeds 100-101 are the tuning seeds; report on others.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ def main(argv: list[str] | None = None) -> None:
         metavar="KEY=VALUE",
         help="override YAML hyperparameters, e.g. ent_coef=0.01 (values parsed as YAML)",
     )
+    parser.add_argument("--models", default=None, help="where the trained models go (default runs/maze_models/<out>)")
     parser.add_argument(
         "--exact-dd",
         action="store_true",
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    models = pathlib.Path("runs/maze_models") / out.name  # the trained models, for later checks (dd_expert)
+    models = pathlib.Path(args.models or pathlib.Path("runs/maze_models") / out.name)  # for later checks (dd_expert)
     models.mkdir(parents=True, exist_ok=True)
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     started = time.time()
