@@ -99,12 +99,17 @@ def train_and_evaluate(
 GAP_CELL = (2, 2)
 
 
+def expert_transitions(trajectories: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(obs, acts, next_obs)`` of every transition of the demonstrations (imitation's flattening)."""
+    from imitation.data import rollout
+
+    transitions = rollout.flatten_trajectories(list(trajectories))
+    return transitions.obs, transitions.acts, transitions.next_obs
+
+
 def dd_diagnostics(model: Any) -> dict[str, float]:
     """DD on all expert transitions and on those starting in the closed gap, and the classifiers' support."""
-    trajectories = model.demonstrations
-    obs = np.concatenate([t.obs[:-1] for t in trajectories])
-    acts = np.concatenate([t.acts for t in trajectories])
-    next_obs = np.concatenate([t.obs[1:] for t in trajectories])
+    obs, acts, next_obs = expert_transitions(model.demonstrations)
     dd = model.dynamics.dd(obs, acts, next_obs)
     maze = model.env.envs[0].unwrapped.maze
     centre = maze.cell_rowcol_to_xy(np.array(GAP_CELL))
@@ -140,12 +145,9 @@ class ExactMazeDD:
 
     def __call__(self, obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
         """DD in nats for N transitions, shape (N,)."""
-        from odirl_envs.point_maze import replay_transitions
+        from odirl_envs.point_maze import infeasible_transitions
 
-        miss = {
-            domain: np.abs(replay_transitions(env, obs, acts) - next_obs).max(axis=1) > self.tol
-            for domain, env in self.envs.items()
-        }
+        miss = {domain: infeasible_transitions(env, obs, acts, next_obs, self.tol) for domain, env in self.envs.items()}
         only_source = miss["target"] & ~miss["source"]
         only_target = miss["source"] & ~miss["target"]
         return np.where(only_source, -self.clip, np.where(only_target, self.clip, 0.0))
@@ -164,11 +166,11 @@ def dd_on_infeasible(
     """
     import gymnasium as gym
 
-    from odirl_envs.point_maze import replay_transitions
+    from odirl_envs.point_maze import infeasible_transitions
 
     target_env = gym.make(ENV_ID)
     target_env.reset(seed=0)
-    infeasible = np.abs(replay_transitions(target_env, obs, acts) - next_obs).max(axis=1) > tol
+    infeasible = infeasible_transitions(target_env, obs, acts, next_obs, tol)
     target_env.close()
     result = {"infeasible_share": float(infeasible.mean())}
     if infeasible.any() and not infeasible.all():

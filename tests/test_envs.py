@@ -22,6 +22,7 @@ from odirl_envs.point_maze import (
     TARGET_DETOUR_PATH,
     WaypointController,
     cell_center,
+    infeasible_transitions,
     replay_transitions,
 )
 
@@ -240,7 +241,8 @@ def test_replaying_source_demonstrations_finds_the_ones_the_target_forbids(make_
     for env in (source, target):
         env.reset(seed=0)
     np.testing.assert_allclose(replay_transitions(source, obs, acts), next_obs, atol=1e-9)
-    infeasible = np.abs(replay_transitions(target, obs, acts) - next_obs).max(axis=1) > 1e-6
+    infeasible = infeasible_transitions(target, obs, acts, next_obs)
+    assert not infeasible_transitions(source, obs, acts, next_obs).any()
     assert 0.01 < infeasible.mean() < 0.2  # the expert's way through the gap, not the whole path
     # Every infeasible transition starts next to the gap's cell, where the walls differ.
     gap = cell_center(target, (2, 2))

@@ -16,9 +16,7 @@ import pathlib
 import time
 from typing import Any
 
-import numpy as np
-
-from sb3_odirl.demo import dd_on_infeasible
+from sb3_odirl.demo import dd_on_infeasible, expert_transitions
 from sb3_odirl.demos import provenance
 
 
@@ -27,10 +25,7 @@ def expert_dd_report(path: str | pathlib.Path) -> dict[str, Any]:
     from sb3_odirl import ODIRL
 
     model = ODIRL.load(path)
-    trajectories = model.demonstrations
-    obs = np.concatenate([t.obs[:-1] for t in trajectories])
-    acts = np.concatenate([t.acts for t in trajectories])
-    next_obs = np.concatenate([t.obs[1:] for t in trajectories])
+    obs, acts, next_obs = expert_transitions(model.demonstrations)
     dd = model.dynamics.dd(obs, acts, next_obs)
     return {
         "model": str(path),
