@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: ``python -m sb3_odirl.benchmark.speed [--pairs ...] [--rounds N] [--out F]``."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.speed", description=__doc__)
     parser.add_argument("--pairs", nargs="*", default=list(odirl_envs.PAIRS))
-    parser.add_argument("--rounds", type=int, default=6, help="generator rounds timed per method")
+    parser.add_argument("--rounds", type=int, default=12, help="generator rounds timed per method")
     parser.add_argument(
         "--schedules",
         type=int,
