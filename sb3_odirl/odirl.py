@@ -48,6 +48,8 @@ Correction = Literal["paper", "consistent", "expert_neg"]
 CORRECTIONS: tuple[str, ...] = ("paper", "consistent", "expert_neg")
 #: Default alpha per correction: the paper's code uses 100; the variants are meant for 1.
 DEFAULT_ALPHA = {"paper": 100.0, "consistent": 1.0, "expert_neg": 1.0}
+#: The corrections whose generator offsets depend on the generator samples' DD (see dd_logit_offsets).
+USES_GENERATOR_DD: frozenset[str] = frozenset({"consistent"})
 
 
 def dd_logit_offsets(
@@ -274,8 +276,9 @@ class ODIRLTrainer(AIRL):
             )
             return th.as_tensor(self.dynamics.dd(*arrays), dtype=th.float32, device=device)
 
-        # Only "consistent" puts DD on generator logits; the others need no DD there.
-        dd_gen = dd(gen) if self.correction == "consistent" else th.zeros(len(gen["obs"]), device=device)
+        # DD of the generator samples only where the correction puts it on their logits.
+        uses_gen = self.correction in USES_GENERATOR_DD
+        dd_gen = dd(gen) if uses_gen else th.zeros(len(gen["obs"]), device=device)
         return dd_logit_offsets(dd(expert), dd_gen, self.alpha, self.correction, self.dd_clip)
 
     def logits_expert_is_high(

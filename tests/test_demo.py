@@ -7,9 +7,10 @@ import json
 import gymnasium as gym
 import numpy as np
 
-from odirl_envs.point_maze import replay_transitions
+import odirl_envs
+from odirl_envs.point_maze import infeasible_transitions
 from sb3_odirl import ODIRL
-from sb3_odirl.demo import dd_on_infeasible, main, reward_grid
+from sb3_odirl.demo import dd_on_infeasible, expert_transitions, main, reward_grid
 
 
 def test_odirl_needs_nothing_but_the_target_id():
@@ -65,17 +66,14 @@ def test_reward_grid_is_state_only_and_leaves_the_normalization_alone():
 
 
 def test_dd_on_infeasible_scores_a_perfect_and_a_blind_estimator():
-    demos = ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", n_steps=256).demonstrations[:5]
-    obs = np.concatenate([t.obs[:-1] for t in demos])
-    acts = np.concatenate([t.acts for t in demos])
-    next_obs = np.concatenate([t.obs[1:] for t in demos])
+    obs, acts, next_obs = expert_transitions(odirl_envs.load_demonstrations("OdirlPointMaze")[:5])
     blind = dd_on_infeasible(obs, acts, next_obs, np.zeros(len(obs)))
     assert 0 < blind["infeasible_share"] < 1
     assert blind["dd_infeasible_auc"] == 0.5  # a constant cannot rank
     # An oracle: -10 where the target cannot make the transition, 0 elsewhere.
     env = gym.make("OdirlPointMaze-target-v0")
     env.reset(seed=0)
-    truth = np.where(np.abs(replay_transitions(env, obs, acts) - next_obs).max(axis=1) > 1e-6, -10.0, 0.0)
+    truth = np.where(infeasible_transitions(env, obs, acts, next_obs), -10.0, 0.0)
     oracle = dd_on_infeasible(obs, acts, next_obs, truth)
     assert oracle["dd_infeasible_auc"] == 1.0 and oracle["infeasible_share"] == blind["infeasible_share"]
     assert oracle["dd_infeasible_mean"] == -10.0 and oracle["dd_feasible_mean"] == 0.0

@@ -17,6 +17,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_odirl import AIRL, GAIL, ODIRL, dd_logit_offsets
+from sb3_odirl.odirl import CORRECTIONS, USES_GENERATOR_DD
 
 MAZE = "OdirlPointMaze-target-v0"
 #: A tiny generator and discriminator: a round is 256 target steps.
@@ -78,6 +79,15 @@ def test_same_seed_same_odirl_run_with_dd_active(maze_demos):
     (losses_a, source_a), (losses_b, source_b) = run(), run()
     np.testing.assert_array_equal(source_a, source_b)  # the source rollouts are seeded
     assert losses_a == losses_b
+
+
+def test_generator_dd_is_skipped_only_where_it_cannot_matter():
+    """ODIRL skips DD on generator samples outside USES_GENERATOR_DD: their offsets must not depend on it."""
+    dd_e = th.tensor([-3.0, 1.0])
+    for correction in CORRECTIONS:
+        _, g1 = dd_logit_offsets(dd_e, th.tensor([2.0, -5.0]), 1.0, correction)
+        _, g2 = dd_logit_offsets(dd_e, th.zeros(2), 1.0, correction)
+        assert (not th.equal(g1, g2)) == (correction in USES_GENERATOR_DD)
 
 
 def test_dd_logit_offsets_by_correction():
