@@ -30,6 +30,9 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "ODIRL (paper)": ("odirl", {}),
     "ODIRL (consistent)": ("odirl", {"correction": "consistent", "alpha": None}),  # alpha: the variant's default
     "ODIRL (expert_neg)": ("odirl", {"correction": "expert_neg", "alpha": None}),
+    # The oracle: PPO with the same settings on the target's ground-truth reward. How far the
+    # generator gets in this budget when the reward is the task's own (no demonstrations).
+    "PPO (ground truth)": ("ppo", {}),
 }
 #: What ``make demo`` runs: the baseline, the paper's form and the variant chosen on tuning seeds (README).
 DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
@@ -52,6 +55,9 @@ def train_and_evaluate(
     """
     import torch as th
 
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
     from sb3_odirl import AIRL, ODIRL
     from sb3_odirl.evaluation import evaluate
     from sb3_odirl.zoo_config import model_kwargs
@@ -64,17 +70,22 @@ def train_and_evaluate(
     if kwargs.get("alpha", 0) is None:
         kwargs.pop("alpha")
     budget = n_timesteps or budget
-    cls = {"airl": AIRL, "odirl": ODIRL}[algo]
     started = time.time()
-    model = cls(policy, ENV_ID, seed=seed, **kwargs)
+    if algo == "ppo":
+        env = make_vec_env(ENV_ID, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        model: Any = PPO(policy, env, seed=seed, **kwargs)
+        per_round = model.n_steps * env.num_envs
+    else:
+        model = {"airl": AIRL, "odirl": ODIRL}[algo](policy, ENV_ID, seed=seed, **kwargs)
+        per_round = model.trainer.gen_train_timesteps
     if exact_dd and isinstance(model, ODIRL):
         model.dynamics.dd = ExactMazeDD()  # type: ignore[method-assign]
-    per_round = model.trainer.gen_train_timesteps
     rounds = budget // per_round
     points = sorted({max(1, round(rounds * (i + 1) / n_evals)) for i in range(n_evals)})
     history, done = [], 0
     for point in points:
-        model.learn((point - done) * per_round)
+        # SB3's PPO restarts its step counter on each learn() unless told not to; our facades continue.
+        model.learn((point - done) * per_round, **({"reset_num_timesteps": False} if algo == "ppo" else {}))
         done = point
         result = evaluate(model, ENV_ID, n_episodes)
         history.append({"target_steps": model.num_timesteps, **result.summary()})
@@ -88,7 +99,7 @@ def train_and_evaluate(
         "history": history,
         "final": history[-1],
         "xy": result.xy,
-        "reward_grid": reward_grid(model),
+        "reward_grid": reward_grid(model) if algo != "ppo" else None,
         "source_steps": getattr(model, "source_steps", 0),
         "wall_s": round(train_s, 1),
         "dd": diagnostics,
@@ -211,10 +222,14 @@ def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), squeeze=False)
     rows, cols = len(TARGET_MAP), len(TARGET_MAP[0])
     for ax, res in zip(axes[0], results, strict=True):
-        grid = res["reward_grid"]
-        extent = (grid["x"][0], grid["x"][-1], grid["y"][0], grid["y"][-1])
-        im = ax.imshow(grid["g"], origin="lower", extent=extent, cmap="viridis")
-        fig.colorbar(im, ax=ax, fraction=0.046, label="g(s)")
+        grid = res["reward_grid"]  # None for the PPO oracle: it learns no reward
+        if grid is not None:
+            extent = (grid["x"][0], grid["x"][-1], grid["y"][0], grid["y"][-1])
+            im = ax.imshow(grid["g"], origin="lower", extent=extent, cmap="viridis")
+            fig.colorbar(im, ax=ax, fraction=0.046, label="g(s)")
+        else:
+            ax.set_xlim(-cols / 2, cols / 2)
+            ax.set_ylim(-rows / 2, rows / 2)
         for i in range(rows):
             for j in range(cols):
                 x0, y0 = j - cols / 2, rows / 2 - i - 1

@@ -101,3 +101,15 @@ def test_exact_maze_dd_signs_where_the_walls_differ(make_env):
     # Far from the obstacle both mazes agree; just above the closed gap, falling in is source-only
     # (DD = -inf, clipped) and bouncing off the wider obstacle is target-only (+inf).
     np.testing.assert_array_equal(exact(obs, acts, next_obs), [0.0, 0.0, -10.0, 10.0])
+
+
+def test_every_method_trains_on_and_counts_the_same_target_steps(tmp_path):
+    from sb3_odirl.demo import train_and_evaluate
+
+    overrides = {"n_steps": 64, "n_envs": 2, "batch_size": 64, "n_epochs": 1}
+    for label in ("PPO (ground truth)", "AIRL"):
+        extra = {} if label.startswith("PPO") else {"demo_batch_size": 64}
+        r = train_and_evaluate(label, 0, 3 * 128, 3, 1, str(tmp_path), {**overrides, **extra})
+        # Evaluations at 1/3, 2/3 and all of the budget: SB3's PPO must not restart its counter.
+        assert [h["target_steps"] for h in r["history"]] == [128, 256, 384], label
+        assert (r["reward_grid"] is None) == label.startswith("PPO")  # only learned rewards are drawn
