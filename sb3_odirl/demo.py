@@ -54,7 +54,6 @@ def train_and_evaluate(
     ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
     """
     import torch as th
-
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
