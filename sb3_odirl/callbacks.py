@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_odirl.dynamics import DynamicsDifference
@@ -22,6 +24,24 @@ def next_observations(new_obs: np.ndarray, dones: np.ndarray, infos: list[dict])
         if done:
             next_obs[i] = infos[i]["terminal_observation"]
     return next_obs
+
+
+def sampled_actions(policy: BasePolicy, obs: np.ndarray) -> np.ndarray:
+    """Stochastic actions of a VecEnv observation batch: ``policy.predict(obs)[0]`` without its mode switch.
+
+    SB3's ``predict`` puts every module in eval mode on each call, which cost about a
+    third of a source step on the maze; the caller does it once. The rest is as
+    ``predict`` does: the same draws, and the same clipping (or unsquashing) into the action space.
+    """
+    obs_tensor, _ = policy.obs_to_tensor(obs)
+    with th.no_grad():
+        actions = policy._predict(obs_tensor, deterministic=False)
+    actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
+    if isinstance(policy.action_space, spaces.Box):
+        if policy.squash_output:
+            return policy.unscale_action(actions)
+        return np.clip(actions, policy.action_space.low, policy.action_space.high)
+    return actions
 
 
 class TargetTransitionsCallback(BaseCallback):
@@ -40,6 +60,9 @@ class TargetTransitionsCallback(BaseCallback):
         self.dynamics = dynamics
         self.n_target_steps = 0
         self._raw_obs: np.ndarray | None = None
+        # One rollout's transitions, added to B_target in one batch when it ends: a buffer
+        # write per env step was a visible share of ODIRL's overhead on the cheap maze.
+        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     def _on_rollout_start(self) -> None:
         norm = self.model.get_vec_normalize_env()
@@ -60,9 +83,23 @@ class TargetTransitionsCallback(BaseCallback):
                 if done:
                     next_obs[i] = norm.unnormalize_obs(infos[i]["terminal_observation"])
             self._raw_obs = raw_new
-        self.dynamics.add_target(obs, actions.reshape(len(obs), *self.dynamics.action_space.shape), next_obs)
+        actions = actions.reshape(len(obs), *self.dynamics.action_space.shape)
+        self._pending.append((np.array(obs, copy=True), np.array(actions, copy=True), next_obs))
         self.n_target_steps += len(obs)
         return True
+
+    def _on_rollout_end(self) -> None:
+        self.flush()
+
+    def _on_training_end(self) -> None:
+        self.flush()  # a learn() stopped mid-rollout (a callback returned False) keeps its steps too
+
+    def flush(self) -> None:
+        """Add the transitions seen since the last flush to ``B_target``."""
+        if self._pending:
+            obs, actions, next_obs = (np.concatenate(part) for part in zip(*self._pending, strict=True))
+            self._pending = []
+            self.dynamics.add_target(obs, actions, next_obs)
 
 
 class SourceRolloutCallback(BaseCallback):
@@ -128,11 +165,13 @@ class SourceRolloutCallback(BaseCallback):
             self._obs = self.source_env.reset()
         obs, acts, next_obs = [], [], []
         norm = self.model.get_vec_normalize_env()  # the policy acts on normalized observations
+        policy = self.model.policy
+        policy.set_training_mode(False)  # once per rollout, where SB3's predict() does it every step
         with th.random.fork_rng(devices=[]):  # the source stream, not the generator's
             th.random.set_rng_state(self._rng_state)
             for _ in range(n_steps):
                 policy_obs = self._obs if norm is None else norm.normalize_obs(self._obs)
-                action, _ = self.model.predict(policy_obs, deterministic=False)
+                action = sampled_actions(policy, policy_obs)
                 new_obs, _, dones, infos = self.source_env.step(action)
                 obs.append(self._obs[0])
                 acts.append(np.asarray(action)[0])

@@ -105,6 +105,16 @@ class DomainClassifiers(th.nn.Module):
         sas_logits = sa_part + self.sas_head(th.cat([obs, act, next_obs], dim=1))
         return sa_logits, sas_logits
 
+    def dd(self, obs: th.Tensor, act: th.Tensor, next_obs: th.Tensor) -> th.Tensor:
+        """DD from the SAS head alone, shape (N,): the SA logits cancel exactly in the residual form.
+
+        With two classes ``log q(t|x) - log q(s|x)`` is the logit difference, so
+        :func:`dd_from_logits` of ``(sa, sa + head)`` is ``head_t - head_s``; this skips the
+        SA net, half of DD's cost.
+        """
+        head = self.sas_head(th.cat([obs, act, next_obs], dim=1))
+        return head[:, TARGET] - head[:, SOURCE]
+
 
 def dd_from_logits(sa_logits: th.Tensor, sas_logits: th.Tensor) -> th.Tensor:
     """The paper's Eq. (DD final form) from the classifiers' logits, in nats.
@@ -282,7 +292,7 @@ class DynamicsDifference:
         self.classifiers.eval()
         with th.no_grad():
             inputs = self._noisy(self._inputs(obs, actions, next_obs), self.dd_noise)
-            return dd_from_logits(*self.classifiers(*inputs))
+            return self.classifiers.dd(*inputs)  # = dd_from_logits(*self.classifiers(*inputs))
 
     def dd(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
         """``DD(s, a, s')`` in nats for N transitions; arrays of shape (N, *space.shape); returns shape (N,)."""

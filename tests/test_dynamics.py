@@ -107,6 +107,14 @@ def test_dd_from_logits_is_the_residual_heads_log_odds():
     q_sas, q_sa = th.softmax(sa + head, 1), th.softmax(sa, 1)
     expected = (q_sas[:, 1].log() - q_sas[:, 0].log()) - (q_sa[:, 1].log() - q_sa[:, 0].log())
     th.testing.assert_close(dd, expected)
+    # The estimator takes that shortcut: its DD equals the Eq. on both classifiers' logits.
+    rng = np.random.default_rng(0)
+    est = trained_estimator(B_TARGET, seed=0, n_updates=5)
+    s, a, s2 = (th.as_tensor(x, dtype=th.float32) for x in linear_gaussian(B_TARGET, 64, rng))
+    th.testing.assert_close(
+        th.as_tensor(est.dd(s.numpy(), a.numpy(), s2.numpy()), dtype=th.float32),
+        dd_from_logits(*est.classifiers(s, a, s2)).detach(),
+    )
 
 
 def test_sas_loss_trains_only_the_residual_head():

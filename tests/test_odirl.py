@@ -169,6 +169,25 @@ def test_source_steps_follow_the_ratio_and_respect_the_budget(maze_demos):
     assert capped.num_timesteps == 768  # training went on
 
 
+@pytest.mark.parametrize("algo_env", [("PPO", MAZE), ("PPO", "CartPole-v1"), ("SAC", MAZE)])
+def test_source_actions_are_what_predict_would_sample(algo_env):
+    """The source rollouts' action helper draws and clips (or unsquashes) exactly as SB3's predict."""
+    import stable_baselines3
+
+    from sb3_odirl.callbacks import sampled_actions
+
+    algo, env_id = algo_env
+    model = getattr(stable_baselines3, algo)("MlpPolicy", make_vec_env(env_id, n_envs=2, seed=0), seed=0)
+    obs = model.get_env().reset()
+    th.manual_seed(5)
+    expected = [model.predict(obs, deterministic=False)[0] for _ in range(20)]
+    th.manual_seed(5)
+    model.policy.set_training_mode(False)
+    got = [sampled_actions(model.policy, obs) for _ in range(20)]
+    np.testing.assert_array_equal(np.stack(got), np.stack(expected))
+    assert model.get_env().action_space.contains(got[0][0])
+
+
 def test_learn_completes_partial_rounds_as_sb3_does(maze_demos):
     model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY)
     model.learn(100)  # less than one round of 256: one whole round, as PPO.learn collects one whole rollout
