@@ -11,7 +11,22 @@ from sb3_odirl.benchmark.speed import main
 
 def test_speed_benchmark_writes_its_json(tmp_path):
     out = tmp_path / "speed.json"
-    main(["--pairs", "OdirlPointMaze", "--rounds", "1", "--schedules", "5", "--dd-rounds", "2", "--out", str(out)])
+    main(
+        [
+            "--pairs",
+            "OdirlPointMaze",
+            "--rounds",
+            "1",
+            "--repeats",
+            "2",
+            "--schedules",
+            "5",
+            "--dd-rounds",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     result = json.loads(out.read_text())
     methods = [r["method"] for r in result["runs"]]
     assert methods == ["PPO", "AIRL", "ODIRL", "ODIRL-5"]
@@ -19,6 +34,8 @@ def test_speed_benchmark_writes_its_json(tmp_path):
         assert run["target_steps"] == 2048 and run["us_per_target_step"] > 0
         assert abs(sum(run["share"].values()) - 1.0) < 1e-3  # the parts add up to the wall time
         assert "simulation" in run["share"] and "ppo_update" in run["share"]
+        times = run["us_per_target_step_repeats"]
+        assert len(times) == 2 and run["us_per_target_step"] == min(times)  # the lower middle of two
     odirl = result["runs"][2]
     assert "classifiers" in odirl["share"] and odirl["source_steps"] == 2048 // 30
     assert result["runs"][1]["ratio_to_AIRL"] == 1.0

@@ -12,6 +12,7 @@ entry, the AIRL facade's defaults otherwise):
 
 and splits each run's wall time into simulation (target and source env steps),
 discriminator, classifiers, PPO updates and the rest (mostly policy inference).
+Each method is timed ``--repeats`` times, interleaved with the others; the median counts.
 It also measures, on the analytic linear-Gaussian pair of ``tests/test_dynamics.py``
 with data arriving as in ODIRL, how many rounds each schedule needs before DD
 correlates with the truth at 0.9. Results go to a JSON with provenance.
@@ -144,6 +145,12 @@ def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[
     }
 
 
+def median_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The repeat with the median time per target step (the lower middle one for an even count), with all times."""
+    ordered = sorted(runs, key=lambda r: r["us_per_target_step"])
+    return {**ordered[(len(ordered) - 1) // 2], "us_per_target_step_repeats": [r["us_per_target_step"] for r in runs]}
+
+
 def _demos(pair: odirl_envs.EnvPair) -> Any:
     try:
         return odirl_envs.load_demonstrations(pair.name)
@@ -219,6 +226,7 @@ def main(argv: list[str] | None = None) -> None:
         default=[5, 10, 100],
         help="classifier updates/round to compare with odirl.yml's (100: five times the paper's rate)",
     )
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved timings per method (median kept)")
     parser.add_argument("--dd-rounds", type=int, default=40, help="rounds of the DD-quality study")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="benchmarks/speed.json")
@@ -230,7 +238,13 @@ def main(argv: list[str] | None = None) -> None:
         pair = odirl_envs.PAIRS[name]
         methods = [("PPO", {}), ("AIRL", {}), ("ODIRL", {})]  # ODIRL: odirl.yml's schedule
         methods += [(f"ODIRL-{k}", {"classifier_updates_per_round": k}) for k in args.schedules]
-        results = {m: time_method(m, pair, args.rounds, extra, args.seed) for m, extra in methods}
+        # Interleaved repeats (every method once, then again), so that a slow spell of the
+        # machine hits all methods alike; each method's figure is its median repeat.
+        repeats: dict[str, list[dict[str, Any]]] = {m: [] for m, _ in methods}
+        for _ in range(args.repeats):
+            for m, extra in methods:
+                repeats[m].append(time_method(m, pair, args.rounds, extra, args.seed))
+        results = {m: median_run(rs) for m, rs in repeats.items()}
         for m, r in results.items():
             r["ratio_to_AIRL"] = round(r["us_per_target_step"] / results["AIRL"]["us_per_target_step"], 3)
             r["ratio_to_PPO"] = round(r["us_per_target_step"] / results["PPO"]["us_per_target_step"], 3)
@@ -261,6 +275,7 @@ def main(argv: list[str] | None = None) -> None:
         "runs": runs,
         "dd_quality": quality,
         "rounds": args.rounds,
+        "repeats": args.repeats,
         "seed": args.seed,
         "config": str(config_path("airl")),
         "provenance": provenance(started),
