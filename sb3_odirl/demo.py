@@ -27,6 +27,7 @@ ENV_ID = "OdirlPointMaze-target-v0"
 #: The methods of the demo: (label, algo, overrides of the algo's YAML entry).
 METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "AIRL": ("airl", {}),
+    "GAIL": ("gail", {}),
     "ODIRL (paper)": ("odirl", {}),
     "ODIRL (consistent)": ("odirl", {"correction": "consistent", "alpha": None}),  # alpha: the variant's default
     "ODIRL (expert_neg)": ("odirl", {"correction": "expert_neg", "alpha": None}),
@@ -47,23 +48,28 @@ def train_and_evaluate(
     out_dir: str,
     overrides: dict[str, Any] | None = None,
     exact_dd: bool = False,
+    env_id: str = ENV_ID,
 ) -> dict[str, Any]:
-    """Train one method; evaluate it in the target ``n_evals`` times during training. Runs in a worker.
+    """Train one method in ``env_id`` (a target); evaluate it there ``n_evals`` times during training.
 
-    With ``exact_dd`` (a diagnostic, not a method: it needs both domains' simulators),
-    ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
+    Runs in a worker. On the maze it also records the learned g(s) over the maze and
+    the DD diagnostics; with ``exact_dd`` (a diagnostic, not a method: it needs both
+    domains' simulators), ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
     """
     import torch as th
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_odirl import AIRL, ODIRL
+    from sb3_odirl import AIRL, GAIL, ODIRL
     from sb3_odirl.evaluation import evaluate
     from sb3_odirl.zoo_config import model_kwargs
 
     th.set_num_threads(1)
     algo, method_overrides = METHODS[label]
-    budget, policy, kwargs = model_kwargs(algo, ENV_ID)
+    maze = env_id == ENV_ID
+    if exact_dd and not maze:
+        raise ValueError(f"exact_dd replays transitions in the PointMaze pair only, not in {env_id}.")
+    budget, policy, kwargs = model_kwargs(algo, env_id)
     kwargs.update({k: v for k, v in method_overrides.items()})
     kwargs.update(overrides or {})
     if kwargs.get("alpha", 0) is None:
@@ -71,11 +77,11 @@ def train_and_evaluate(
     budget = n_timesteps or budget
     started = time.time()
     if algo == "ppo":
-        env = make_vec_env(ENV_ID, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
         model: Any = PPO(policy, env, seed=seed, **kwargs)
         per_round = model.n_steps * env.num_envs
     else:
-        model = {"airl": AIRL, "odirl": ODIRL}[algo](policy, ENV_ID, seed=seed, **kwargs)
+        model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[algo](policy, env_id, seed=seed, **kwargs)
         per_round = model.trainer.gen_train_timesteps
     if exact_dd and isinstance(model, ODIRL):
         model.dynamics.dd = ExactMazeDD()  # type: ignore[method-assign]
@@ -86,19 +92,20 @@ def train_and_evaluate(
         # SB3's PPO restarts its step counter on each learn() unless told not to; our facades continue.
         model.learn((point - done) * per_round, **({"reset_num_timesteps": False} if algo == "ppo" else {}))
         done = point
-        result = evaluate(model, ENV_ID, n_episodes)
+        result = evaluate(model, env_id, n_episodes)
         history.append({"target_steps": model.num_timesteps, **result.summary()})
     train_s = time.time() - started
-    diagnostics = dd_diagnostics(model) if isinstance(model, ODIRL) else {}
+    diagnostics = dd_diagnostics(model) if maze and isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")
     model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
     return {
         "label": label,
+        "env_id": env_id,
         "seed": seed,
         "history": history,
         "final": history[-1],
         "xy": result.xy,
-        "reward_grid": reward_grid(model) if algo != "ppo" else None,
+        "reward_grid": reward_grid(model) if maze and algo in ("airl", "odirl") else None,  # state-only g(s)
         "source_steps": getattr(model, "source_steps", 0),
         "wall_s": round(train_s, 1),
         "dd": diagnostics,

@@ -86,3 +86,23 @@ def test_maze_benchmark_writes_runs_and_resumes(tmp_path):
     assert (out / "ODIRL_(expert_neg)_seed0.json").stat().st_mtime_ns == first
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["runs"]) == 1 and summary["provenance"]["commit"]
+
+
+def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
+    import pytest
+
+    from sb3_odirl.benchmark.compare import main as compare_main
+
+    out = tmp_path / "cheetah"
+    argv = ["--env", "OdirlHalfCheetah-target-v0", "--seeds", "0", "--methods", "GAIL", "ODIRL (paper)"]
+    argv += ["-n", "512", "--evals", "1", "--episodes", "1", "--out", str(out), "--models", str(tmp_path / "m")]
+    argv += ["--set", "n_steps=64", "n_envs=4", "demo_batch_size=128", "batch_size=64", "n_epochs=1"]
+    compare_main(argv)
+    runs = {r["label"]: r for r in json.loads((out / "summary.json").read_text())["runs"]}
+    assert set(runs) == {"GAIL", "ODIRL (paper)"}
+    for r in runs.values():
+        assert r["env_id"] == "OdirlHalfCheetah-target-v0" and r["final"]["target_steps"] == 512
+        assert "reached_rate" not in r["final"] and r["dd"] == {}  # no goal, no maze diagnostics
+    assert runs["ODIRL (paper)"]["source_steps"] == 512 // 100  # the locomotion ratio, from odirl.yml
+    with pytest.raises(ValueError, match="PointMaze pair only"):
+        compare_main([*argv, "--exact-dd", "--out", str(tmp_path / "other")])

@@ -1,75 +1,9 @@
-"""Multi-seed comparison on OdirlPointMaze: every demo method, several seeds, several evaluation points.
+"""``python -m sb3_odirl.benchmark.maze``: :mod:`sb3_odirl.benchmark.compare` on OdirlPointMaze (its default env).
 
-``python -m sb3_odirl.benchmark.maze --seeds 100,101 --out benchmarks/maze_tuning`` trains each
-method of :data:`sb3_odirl.demo.METHODS` on each seed with the YAML settings (one process,
-resumable: finished runs are skipped), and writes one JSON per run plus ``summary.json``
-with every run's evaluations during training and provenance. The trained models go to
-``runs/maze_models/<out folder name>/`` or ``--models`` (for
-:mod:`sb3_odirl.benchmark.dd_expert`). Seeds 100-101 are the tuning seeds; report on others.
+Kept under this name because the committed maze results were made with it.
 """
 
-from __future__ import annotations
-
-import argparse
-import json
-import pathlib
-import time
-
-import yaml
-
-from sb3_odirl.demo import METHODS, train_and_evaluate
-from sb3_odirl.demos import provenance
-
-
-def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:
-    """Where one run's results go."""
-    return out / f"{label.replace(' ', '_')}_seed{seed}.json"
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``python -m sb3_odirl.benchmark.maze --seeds 0,1,2 [--methods ...] [--out DIR]``."""
-    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.maze", description=__doc__)
-    parser.add_argument("--seeds", default="100,101")
-    parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS))
-    parser.add_argument("-n", "--n-timesteps", type=int, default=None)
-    parser.add_argument("--evals", type=int, default=4)
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--out", default="benchmarks/maze")
-    parser.add_argument(
-        "--set",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override YAML hyperparameters, e.g. ent_coef=0.01 (values parsed as YAML)",
-    )
-    parser.add_argument("--models", default=None, help="where the trained models go (default runs/maze_models/<out>)")
-    parser.add_argument(
-        "--exact-dd",
-        action="store_true",
-        help="diagnostic: ODIRL uses the exact DD from replays in both mazes instead of its estimate",
-    )
-    args = parser.parse_args(argv)
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    models = pathlib.Path(args.models or pathlib.Path("runs/maze_models") / out.name)  # for later checks (dd_expert)
-    models.mkdir(parents=True, exist_ok=True)
-    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
-    started = time.time()
-    for seed in (int(s) for s in args.seeds.split(",")):
-        for label in args.methods:
-            path = run_file(out, label, seed)
-            if path.exists():
-                continue
-            r = train_and_evaluate(
-                label, seed, args.n_timesteps, args.evals, args.episodes, str(models), overrides, args.exact_dd
-            )
-            r["overrides"], r["exact_dd"] = overrides, args.exact_dd
-            path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
-            print(label, seed, r["final"], flush=True)
-    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
-    summary = {"runs": runs, "provenance": provenance(started)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-
+from sb3_odirl.benchmark.compare import main
 
 if __name__ == "__main__":
-    main()
+    main(prog="python -m sb3_odirl.benchmark.maze")

@@ -1,0 +1,87 @@
+"""Multi-seed comparison in one target: every method, several seeds, several evaluation points.
+
+``python -m sb3_odirl.benchmark.compare --env OdirlAnt-target-v0 --seeds 0,1,2 --methods AIRL
+"ODIRL (paper)" --out benchmarks/ant`` trains each method of :data:`sb3_odirl.demo.METHODS`
+on each seed with the YAML settings (one process, resumable: finished runs are skipped)
+and evaluates it on the target's ground truth during training; it writes one JSON per run
+plus ``summary.json`` with every run's evaluations and the provenance. The trained models
+go to ``runs/maze_models/<out folder name>/`` or ``--models`` (for
+:mod:`sb3_odirl.benchmark.dd_expert`). ``python -m sb3_odirl.benchmark.maze`` is the same
+with the maze as the default env. Seeds 100-101 are the tuning seeds; report on others.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import yaml
+
+from sb3_odirl.demo import ENV_ID, METHODS, train_and_evaluate
+from sb3_odirl.demos import provenance
+
+
+def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:
+    """Where one run's results go."""
+    return out / f"{label.replace(' ', '_')}_seed{seed}.json"
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchmark.compare") -> None:
+    """Command line: ``python -m sb3_odirl.benchmark.compare [--env ID] --seeds 0,1,2 [--methods ...] [--out DIR]``."""
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__)
+    parser.add_argument("--env", default=ENV_ID, help="the target env id (a registered pair's)")
+    parser.add_argument("--seeds", default="100,101")
+    parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("-n", "--n-timesteps", type=int, default=None)
+    parser.add_argument("--evals", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--out", default="benchmarks/maze")
+    parser.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override YAML hyperparameters, e.g. ent_coef=0.01 (values parsed as YAML)",
+    )
+    parser.add_argument("--models", default=None, help="where the trained models go (default runs/maze_models/<out>)")
+    parser.add_argument(
+        "--exact-dd",
+        action="store_true",
+        help="diagnostic: ODIRL uses the exact DD from replays in both mazes instead of its estimate",
+    )
+    args = parser.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    default_models = pathlib.Path("runs/maze_models" if args.env == ENV_ID else "runs/models") / out.name
+    models = pathlib.Path(args.models or default_models)  # kept for later checks (dd_expert)
+    models.mkdir(parents=True, exist_ok=True)
+    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
+    started = time.time()
+    for seed in (int(s) for s in args.seeds.split(",")):
+        for label in args.methods:
+            path = run_file(out, label, seed)
+            if path.exists():
+                continue
+            r = train_and_evaluate(
+                label,
+                seed,
+                args.n_timesteps,
+                args.evals,
+                args.episodes,
+                str(models),
+                overrides,
+                args.exact_dd,
+                args.env,
+            )
+            r["overrides"], r["exact_dd"] = overrides, args.exact_dd
+            path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
+            print(label, seed, r["final"], flush=True)
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
+    summary = {"runs": runs, "provenance": provenance(started)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
