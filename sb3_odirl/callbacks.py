@@ -181,3 +181,22 @@ class SourceRolloutCallback(BaseCallback):
             self._rng_state = th.random.get_rng_state()
         self.dynamics.add_source(np.stack(obs), np.stack(acts), np.stack(next_obs))
         self.n_source_steps += n_steps
+
+
+class PolicyLogitRewardCallback(BaseCallback):
+    r"""The AIRL paper's policy reward, ``log D - log(1 - D) = f - log pi(a|s)``, for an on-policy generator.
+
+    imitation's AIRL trains the generator on ``f`` alone and leaves ``-log pi`` (the
+    policy's entropy, in expectation) to the generator's entropy bonus. The AIRL paper
+    and ODIRL's Eq. (the policy objective after Eq. discriminator2) reward the
+    discriminator's logit. This callback subtracts each step's ``log pi`` of the sampled
+    action from the learned reward, in place, before SB3 stores the step in the rollout
+    buffer (``on_step`` runs just before ``rollout_buffer.add``).
+
+    SB3 has no hook for a reward term that depends on the policy, hence this callback.
+    """
+
+    def _on_step(self) -> bool:
+        rewards = self.locals["rewards"]
+        rewards -= self.locals["log_probs"].cpu().numpy().reshape(rewards.shape)
+        return True

@@ -188,6 +188,36 @@ def test_source_actions_are_what_predict_would_sample(algo_env):
     assert model.get_env().action_space.contains(got[0][0])
 
 
+@pytest.mark.parametrize("cls", [AIRL, ODIRL])
+def test_logit_policy_reward_is_f_minus_log_pi(cls, maze_demos, tmp_path):
+    """policy_reward='logit': the generator's rewards are f - log pi of the sampled actions, step by step."""
+    models = {}
+    for policy_reward in ("f", "logit"):
+        extra = TINY_DD if cls is ODIRL else {}
+        models[policy_reward] = cls("MlpPolicy", MAZE, maze_demos, seed=0, policy_reward=policy_reward, **TINY, **extra)
+        models[policy_reward].learn(256)  # one round: the same policy and actions (the maze's horizon is 300)
+    f, logit = (models[k].generator.rollout_buffer for k in ("f", "logit"))
+    np.testing.assert_array_equal(logit.actions, f.actions)
+    np.testing.assert_allclose(logit.rewards, f.rewards - f.log_probs, rtol=1e-6, atol=1e-6)
+    assert np.abs(f.log_probs).mean() > 0.1  # the term is not negligible here
+    models["logit"].save(tmp_path / "m.zip")
+    loaded = cls.load(tmp_path / "m.zip")
+    assert loaded.policy_reward == "logit"
+    assert "PolicyLogitRewardCallback" in repr(loaded.trainer.gen_callback.callbacks)
+
+
+def test_logit_policy_reward_refuses_what_it_cannot_do(maze_demos):
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    with pytest.raises(ValueError, match="one of"):
+        AIRL("MlpPolicy", MAZE, maze_demos, policy_reward="log_d")
+    with pytest.raises(ValueError, match="on-policy generator"):
+        AIRL("MlpPolicy", MAZE, maze_demos, policy_reward="logit", generator_class=SAC, demo_batch_size=64)
+    with pytest.raises(ValueError, match="norm_reward"):
+        AIRL("MlpPolicy", VecNormalize(make_vec_env(MAZE, n_envs=1)), maze_demos, policy_reward="logit", **TINY)
+
+
 def test_learn_completes_partial_rounds_as_sb3_does(maze_demos):
     model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY)
     model.learn(100)  # less than one round of 256: one whole round, as PPO.learn collects one whole rollout
