@@ -115,8 +115,8 @@ def sha256(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def provenance(started: float) -> dict[str, Any]:
-    """Command, commit, machine, package versions and wall time of this process's work."""
+def git_state() -> tuple[str, bool | None]:
+    """``(HEAD commit, whether tracked files differ from it)`` of the checkout in the working directory."""
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
         dirty = bool(
@@ -125,7 +125,17 @@ def provenance(started: float) -> dict[str, Any]:
             ).stdout.strip()
         )
     except (OSError, subprocess.CalledProcessError):
-        commit, dirty = "unknown", None
+        return "unknown", None
+    return commit, dirty
+
+
+#: The checkout when this process imported us: the code a long benchmark runs, whatever is committed meanwhile.
+GIT_AT_START = git_state()
+
+
+def provenance(started: float) -> dict[str, Any]:
+    """Command, commit (at the start and at the end), machine, package versions and wall time of this process."""
+    commit, dirty = git_state()
     versions = {}
     for name in PROVENANCE_PACKAGES:
         try:
@@ -136,6 +146,8 @@ def provenance(started: float) -> dict[str, Any]:
         "command": " ".join(shlex.quote(a) for a in [os.path.basename(sys.executable), *sys.orig_argv[1:]]),
         "commit": commit,
         "uncommitted_changes": dirty,
+        "commit_at_start": GIT_AT_START[0],
+        "uncommitted_changes_at_start": GIT_AT_START[1],
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores, {platform.platform()}",
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "packages": versions,

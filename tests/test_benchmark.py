@@ -86,6 +86,7 @@ def test_maze_benchmark_writes_runs_and_resumes(tmp_path):
     assert (out / "ODIRL_(expert_neg)_seed0.json").stat().st_mtime_ns == first
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["runs"]) == 1 and summary["provenance"]["commit"]
+    assert summary["provenance"]["commit_at_start"] == summary["provenance"]["commit"]  # nothing committed meanwhile
 
 
 def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
