@@ -2,7 +2,7 @@
 # AIRL, GAIL and ODIRL (through airl.yml) and the PPO oracle (ppo.yml) all inherit
 # these with `inherit: generator`. Not an algorithm of its own; keyed by env id.
 
-OdirlPointMaze-target-v0:
+OdirlPointMaze-target-v0: &maze
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   n_envs: 8
@@ -14,6 +14,11 @@ OdirlPointMaze-target-v0:
   gae_lambda: 0.95
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64])"
+
+# The same in the maze's SOURCE, for the PPO oracle there only (how hard the source's
+# task is for this generator; no method trains in a source).
+OdirlPointMaze-source-v0:
+  <<: *maze
 
 OdirlHalfCheetah-target-v0: &locomotion
   n_timesteps: !!float 1e6

@@ -4,6 +4,9 @@
 OdirlPointMaze-target-v0:
   inherit: generator
 
+OdirlPointMaze-source-v0:    # the oracle in the source: does this generator solve the task where the gap is open?
+  inherit: generator
+
 OdirlHalfCheetah-target-v0:
   inherit: generator
 
