@@ -39,6 +39,8 @@ def test_speed_benchmark_writes_its_json(tmp_path):
     odirl = result["runs"][2]
     assert "classifiers" in odirl["share"] and odirl["source_steps"] == 2048 // 30
     assert result["runs"][1]["ratio_to_AIRL"] == 1.0
+    assert result["runs"][1]["ratio_to_AIRL_by_repeat"] == [1.0, 1.0]
+    assert len(odirl["ratio_to_AIRL_by_repeat"]) == 2 and odirl["ratio_to_AIRL_paired_median"] > 0
     # odirl.yml's schedule and classifiers, the one asked for, then DARC's training noise.
     assert [q["updates_per_round"] for q in result["dd_quality"]] == [20, 5, 20]
     assert [q["input_noise"] for q in result["dd_quality"]] == [0.0, 0.0, 1.0]

@@ -248,9 +248,15 @@ def main(argv: list[str] | None = None) -> None:
         for m, r in results.items():
             r["ratio_to_AIRL"] = round(r["us_per_target_step"] / results["AIRL"]["us_per_target_step"], 3)
             r["ratio_to_PPO"] = round(r["us_per_target_step"] / results["PPO"]["us_per_target_step"], 3)
+            # The same ratio within each repeat (runs minutes apart rather than the medians'),
+            # and its median: the paired view of the same measurements.
+            pairs = zip(repeats[m], repeats["AIRL"], strict=True)
+            paired = [a["us_per_target_step"] / b["us_per_target_step"] for a, b in pairs]
+            r["ratio_to_AIRL_by_repeat"] = [round(x, 3) for x in paired]
+            r["ratio_to_AIRL_paired_median"] = round(float(np.median(paired)), 3)
             print(
-                f"{name:<17} {m:<10} {r['us_per_target_step']:>8.1f} us/step  x{r['ratio_to_AIRL']:.2f} AIRL  "
-                f"x{r['ratio_to_PPO']:.2f} PPO  {r['share']}",
+                f"{name:<17} {m:<10} {r['us_per_target_step']:>8.1f} us/step  x{r['ratio_to_AIRL']:.2f} AIRL "
+                f"(paired x{r['ratio_to_AIRL_paired_median']:.2f})  x{r['ratio_to_PPO']:.2f} PPO  {r['share']}",
                 flush=True,
             )
             runs.append(r)
