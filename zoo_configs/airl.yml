@@ -14,3 +14,11 @@ OdirlHalfCheetah-target-v0:
 
 OdirlAnt-target-v0:
   <<: *discriminator
+
+# AIRL in the SOURCE, on its own demonstrations (no dynamics shift): the paper's
+# "AIRL on source" baseline, and a check of the imitation pipeline where it should work.
+OdirlHalfCheetah-source-v0:
+  <<: *discriminator
+
+OdirlAnt-source-v0:
+  <<: *discriminator

@@ -35,3 +35,12 @@ OdirlHalfCheetah-target-v0: &locomotion
 
 OdirlAnt-target-v0:
   <<: *locomotion
+
+# The same generator in the locomotion SOURCES, for AIRL trained where the demonstrations
+# were recorded (the paper's "AIRL on source", and the check that imitation works at all
+# when the dynamics match).
+OdirlHalfCheetah-source-v0:
+  <<: *locomotion
+
+OdirlAnt-source-v0:
+  <<: *locomotion
