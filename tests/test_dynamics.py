@@ -201,3 +201,26 @@ def test_add_batch_stores_what_sequential_adds_would(space):
         assert (batched.pos, batched.full) == (one_by_one.pos, one_by_one.full)
         for name in ("observations", "next_observations", "actions"):
             np.testing.assert_array_equal(getattr(batched, name), getattr(one_by_one, name))
+
+
+@pytest.mark.parametrize("input_noise", [0.0, 0.3])
+def test_training_in_gathered_chunks_equals_one_update_at_a_time(monkeypatch, input_noise):
+    """train(n) gathers many updates' minibatches at once; it must be n single-update steps, bit for bit."""
+    import sb3_odirl.dynamics as dynamics
+
+    monkeypatch.setattr(dynamics, "_CHUNK", 3)  # 7 updates = chunks of 3, 3 and 1
+    rng = np.random.default_rng(0)
+    source, target = linear_gaussian(B_SOURCE, 500, rng), linear_gaussian(B_TARGET, 500, rng)
+    runs = []
+    for calls in ([7], [1] * 7):
+        est = DynamicsDifference(BOX2, ACT2, hidden_sizes=(16,), batch_size=8, input_noise=input_noise, seed=3)
+        est.add_source(*source)
+        est.add_target(*target)
+        stats = [est.train(n) for n in calls][-1]
+        runs.append((stats, [p.detach().clone() for p in est.classifiers.parameters()], est.n_updates))
+    (stats_a, params_a, n_a), (stats_b, params_b, n_b) = runs
+    assert stats_a == stats_b and n_a == n_b == 7
+    assert all(th.equal(p, q) for p, q in zip(params_a, params_b, strict=True))
+    # and it really trained: the parameters moved from their initialisation
+    fresh = DynamicsDifference(BOX2, ACT2, hidden_sizes=(16,), batch_size=8, seed=3)
+    assert not all(th.equal(p, q) for p, q in zip(params_a, fresh.classifiers.parameters(), strict=True))
