@@ -41,12 +41,26 @@ def test_speed_benchmark_writes_its_json(tmp_path):
     assert result["runs"][1]["ratio_to_AIRL"] == 1.0
     assert result["runs"][1]["ratio_to_AIRL_by_repeat"] == [1.0, 1.0]
     assert len(odirl["ratio_to_AIRL_by_repeat"]) == 2 and odirl["ratio_to_AIRL_paired_median"] > 0
+    low, high = odirl["ratio_to_AIRL_paired_median_ci90"]
+    assert min(odirl["ratio_to_AIRL_by_repeat"]) <= low <= odirl["ratio_to_AIRL_paired_median"] <= high
+    assert high <= max(odirl["ratio_to_AIRL_by_repeat"])
     # odirl.yml's schedule and classifiers, the one asked for, then DARC's training noise.
     assert [q["updates_per_round"] for q in result["dd_quality"]] == [20, 5, 20]
     assert [q["input_noise"] for q in result["dd_quality"]] == [0.0, 0.0, 1.0]
     assert {q["batch_size"] for q in result["dd_quality"]} == {64}
     assert len(result["dd_quality"][0]["corr_by_round"]) == 2
     assert result["provenance"]["commit"]
+
+
+def test_median_interval_brackets_the_median_and_narrows_with_more_data():
+    from sb3_odirl.benchmark.speed import median_interval
+
+    rng = np.random.default_rng(0)
+    few, many = rng.normal(1.15, 0.05, 7), rng.normal(1.15, 0.05, 70)
+    (lo_few, hi_few), (lo_many, hi_many) = median_interval(list(few)), median_interval(list(many))
+    assert lo_few <= np.median(few) <= hi_few and lo_many <= np.median(many) <= hi_many
+    assert hi_many - lo_many < hi_few - lo_few
+    assert median_interval([1.2] * 5) == [1.2, 1.2]
 
 
 def test_dd_expert_report_of_a_saved_model(tmp_path):

@@ -145,6 +145,13 @@ def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[
     }
 
 
+def median_interval(values: list[float], level: float = 0.9, n_resamples: int = 2000, seed: int = 0) -> list[float]:
+    """Percentile-bootstrap interval of the median of ``values`` (resampled with replacement)."""
+    draws = np.random.default_rng(seed).choice(np.asarray(values), size=(n_resamples, len(values)))
+    medians = np.median(draws, axis=1)
+    return [round(float(q), 3) for q in np.quantile(medians, [(1 - level) / 2, (1 + level) / 2])]
+
+
 def median_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """The repeat with the median time per target step (the lower middle one for an even count), with all times."""
     ordered = sorted(runs, key=lambda r: r["us_per_target_step"])
@@ -227,7 +234,7 @@ def main(argv: list[str] | None = None) -> None:
         help="classifier updates/round to compare with odirl.yml's (100: five times the paper's rate)",
     )
     parser.add_argument("--repeats", type=int, default=3, help="interleaved timings per method (median kept)")
-    parser.add_argument("--dd-rounds", type=int, default=40, help="rounds of the DD-quality study")
+    parser.add_argument("--dd-rounds", type=int, default=40, help="rounds of the DD-quality study (0: skip it)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="benchmarks/speed.json")
     args = parser.parse_args(argv)
@@ -254,9 +261,12 @@ def main(argv: list[str] | None = None) -> None:
             paired = [a["us_per_target_step"] / b["us_per_target_step"] for a, b in pairs]
             r["ratio_to_AIRL_by_repeat"] = [round(x, 3) for x in paired]
             r["ratio_to_AIRL_paired_median"] = round(float(np.median(paired)), 3)
+            r["ratio_to_AIRL_paired_median_ci90"] = median_interval(paired)
+            low, high = r["ratio_to_AIRL_paired_median_ci90"]
             print(
                 f"{name:<17} {m:<10} {r['us_per_target_step']:>8.1f} us/step  x{r['ratio_to_AIRL']:.2f} AIRL "
-                f"(paired x{r['ratio_to_AIRL_paired_median']:.2f})  x{r['ratio_to_PPO']:.2f} PPO  {r['share']}",
+                f"(paired x{r['ratio_to_AIRL_paired_median']:.2f}, 90% {low:.2f}-{high:.2f})  "
+                f"x{r['ratio_to_PPO']:.2f} PPO  {r['share']}",
                 flush=True,
             )
             runs.append(r)
@@ -264,11 +274,13 @@ def main(argv: list[str] | None = None) -> None:
     _, odirl = method_settings("odirl", odirl_envs.PAIRS["OdirlPointMaze"])
     default, clf = odirl.get("classifier_updates_per_round", 20), odirl.get("classifier_kwargs", {})
     ratio = odirl.get("source_ratio", 30)
-    quality = [
-        dd_quality_by_schedule(k, args.dd_rounds, ratio, 2048, args.seed, clf) for k in [default, *args.schedules]
-    ]
-    darc = {**clf, "input_noise": 1.0}  # DARC's training noise, at odirl.yml's schedule
-    quality.append(dd_quality_by_schedule(default, args.dd_rounds, ratio, 2048, args.seed, darc))
+    quality = []
+    if args.dd_rounds > 0:
+        quality = [
+            dd_quality_by_schedule(k, args.dd_rounds, ratio, 2048, args.seed, clf) for k in [default, *args.schedules]
+        ]
+        darc = {**clf, "input_noise": 1.0}  # DARC's training noise, at odirl.yml's schedule
+        quality.append(dd_quality_by_schedule(default, args.dd_rounds, ratio, 2048, args.seed, darc))
     for q in quality:
         reach = ", ".join(f"{c}: {q[f'rounds_to_corr_{c}']}" for c in (0.8, 0.85, 0.9))
         print(
