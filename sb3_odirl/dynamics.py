@@ -293,11 +293,7 @@ class DynamicsDifference:
             src_in, tgt_in = (th.cat(self._inputs(*samples[:3]), dim=1) for samples in (src, tgt))
             batches = th.stack([src_in.view(n, b, -1), tgt_in.view(n, b, -1)], dim=1).view(n, 2 * b, -1)
             for i in range(n):
-                inputs = batches[i]
-                if self.input_noise > 0:
-                    inputs = inputs + self.input_noise * th.randn(
-                        inputs.shape, generator=self._torch_gen, device=inputs.device
-                    )
+                (inputs,) = self._noisy((batches[i],), self.input_noise)  # one draw over (s, a, s')
                 sa_logits, sas_logits = self.classifiers.logits(inputs, detach_sa=True)
                 sa_loss = th.nn.functional.cross_entropy(sa_logits, labels)
                 sas_loss = th.nn.functional.cross_entropy(sas_logits, labels)
