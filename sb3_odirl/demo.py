@@ -302,6 +302,8 @@ def main(argv: list[str] | None = None) -> None:
     jobs = [(label, args.seed, args.n_timesteps, args.evals, args.episodes, str(out)) for label in args.methods]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         results = pool.starmap(train_and_evaluate, jobs)
+        pool.close()  # let the workers exit before the with-block's terminate(), which could leak
+        pool.join()  # their semaphores (a resource_tracker warning after the table)
     expert = odirl_envs.load_stats("OdirlPointMaze")["target"]
     print(table(results, expert))
     for r in results:
