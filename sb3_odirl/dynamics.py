@@ -101,7 +101,7 @@ class DomainClassifiers(th.nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int]) -> None:
         super().__init__()
         self.sa_dim = obs_dim + act_dim
-        self.sa = th.nn.Sequential(*create_mlp(obs_dim + act_dim, 2, list(hidden_sizes)))
+        self.sa = th.nn.Sequential(*create_mlp(self.sa_dim, 2, list(hidden_sizes)))
         self.sas_head = th.nn.Sequential(*create_mlp(2 * obs_dim + act_dim, 2, list(hidden_sizes)))
 
     def forward(
@@ -275,6 +275,8 @@ class DynamicsDifference:
         and adds ``input_noise`` Gaussian noise to the inputs. The SAS loss trains only
         the residual head (the SA logits enter it detached), as in the paper's code.
         """
+        if n_updates < 1:
+            raise ValueError(f"n_updates must be >= 1 (Adam steps to run), got {n_updates}.")
         if self.n_source == 0 or self.n_target == 0:
             raise RuntimeError(
                 f"Both buffers need transitions before training (source: {self.n_source}, target: "

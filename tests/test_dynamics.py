@@ -169,6 +169,9 @@ def test_bad_input_raises_clear_errors():
     est.add_target(s, a, s2)
     with pytest.raises(RuntimeError, match="untrained"):
         est.dd(s, a, s2)
+    with pytest.raises(ValueError, match=r"n_updates must be >= 1.*got 0"):
+        est.train(0)
+    assert est.n_updates == 0
     with pytest.raises(ValueError, match=r"next_obs must have shape"):
         est.dd(s, a, s2[0])
     with pytest.raises(TypeError, match="Box and Discrete"):
