@@ -24,6 +24,8 @@ if TYPE_CHECKING:  # heavy imports stay out of gymnasium's plugin loading
 
 DATA_ROOT = pathlib.Path(__file__).resolve().parent / "data"
 EXPERT_FILE, DEMONSTRATIONS_DIR, STATS_FILE = "expert.zip", "demonstrations", "stats.json"
+#: Demonstrations recorded in the *target* by a target expert (the maze's references only).
+TARGET_DEMONSTRATIONS_DIR = "target_demonstrations"
 
 
 class BundledDataError(FileNotFoundError):
@@ -55,18 +57,32 @@ def load_stats(pair_name: str) -> dict[str, Any]:
         raise _fail(path, name, f"Unreadable stats file ({e})") from e
 
 
-def load_demonstrations(pair_name: str) -> Sequence[TrajectoryWithRew]:
-    """The bundled source-domain demonstrations of a pair, as imitation ``TrajectoryWithRew`` (raw observations).
+def load_demonstrations(pair_name: str, domain: str = "source") -> Sequence[TrajectoryWithRew]:
+    """The bundled demonstrations of a pair, as imitation ``TrajectoryWithRew`` (raw observations).
 
+    :param pair_name: a pair name or a member id.
+    :param domain: ``"source"`` (the expert's, what every method learns from) or ``"target"``
+        (a target expert's; bundled for OdirlPointMaze only, for its reference runs).
     :raises BundledDataError: when the dataset is missing, unreadable, or does not match its stats file.
     """
     from imitation.data import serialize
 
+    if domain not in ("source", "target"):
+        raise ValueError(f"domain must be 'source' or 'target', got {domain!r}.")
     name = pair_of(pair_name).name
-    path = data_dir(name) / DEMONSTRATIONS_DIR
+    folder, key = (
+        (DEMONSTRATIONS_DIR, "demonstrations")
+        if domain == "source"
+        else (
+            TARGET_DEMONSTRATIONS_DIR,
+            "target_demonstrations",
+        )
+    )
+    path = data_dir(name) / folder
     if not path.is_dir():
-        raise _fail(path, name, "No bundled demonstrations")
-    expected = load_stats(name)["demonstrations"]
+        problem = "No bundled demonstrations" if domain == "source" else "No bundled target-domain demonstrations"
+        raise _fail(path, name, problem)
+    expected = load_stats(name)[key]
     try:
         trajectories = serialize.load_with_rewards(path)
         n_transitions = sum(len(t.acts) for t in trajectories)
@@ -82,14 +98,26 @@ def load_demonstrations(pair_name: str) -> Sequence[TrajectoryWithRew]:
     return trajectories
 
 
-def load_expert(pair_name: str, device: str = "cpu") -> BaseAlgorithm:
-    """The bundled SAC expert of a pair; its ``predict`` takes raw observations.
+def load_expert(pair_name: str, device: str = "cpu", domain: str = "source") -> BaseAlgorithm | Any:
+    """The bundled expert of a pair; its ``predict`` takes raw observations.
 
+    A SAC model for most pairs; for a pair whose stats say ``"algo": "scripted"`` (the paper's
+    maze), the scripted controller those stats describe.
+
+    :param domain: ``"source"`` (the demonstrations' expert) or ``"target"`` (the maze's target expert).
     :raises BundledDataError: when the file is missing or unreadable.
     """
     from stable_baselines3 import SAC
 
     name = pair_of(pair_name).name
+    stats_path = data_dir(name) / STATS_FILE
+    info = load_stats(name).get("expert" if domain == "source" else "target_expert") if stats_path.is_file() else None
+    if domain != "source" and info is None:
+        raise _fail(stats_path, name, "No bundled target-domain expert")
+    if info is not None and info.get("algo") == "scripted":
+        from odirl_envs.paper_maze import RouteController
+
+        return RouteController(info["opening_x"])
     path = data_dir(name) / EXPERT_FILE
     if not path.is_file():
         raise _fail(path, name, "No bundled expert")

@@ -74,11 +74,12 @@ def _pair(
     horizon: int,
     fixed: bool = True,
     source_ratio: int = 100,
+    version: int = 0,
 ) -> EnvPair:
     return EnvPair(
         name=name,
-        source_id=f"{name}-source-v0",
-        target_id=f"{name}-target-v0",
+        source_id=f"{name}-source-v{version}",
+        target_id=f"{name}-target-v{version}",
         shift=shift,
         entry_point=entry_point,
         source_kwargs=source,
@@ -101,7 +102,7 @@ class _PairRegistry(Mapping[str, EnvPair]):
         except KeyError:
             raise UnknownPairError(
                 f"Unknown pair {name!r}. Registered pairs: {', '.join(self._pairs)}. "
-                f"Env ids are '<pair>-source-v0' and '<pair>-target-v0'."
+                f"Env ids are '<pair>-source-v<N>' and '<pair>-target-v<N>'."
             ) from None
 
     def __iter__(self) -> Iterator[str]:
@@ -118,6 +119,17 @@ PAIRS: Mapping[str, EnvPair] = _PairRegistry(
     [
         _pair(
             "OdirlPointMaze",
+            "the wall at y = 0.3 reaches x = 0.4 instead of 0.2 (the paper's 'the obstacle is wider'), "
+            "closing the part of the opening the source expert passes through",
+            "odirl_envs.paper_maze:make_paper_maze",
+            {"domain": "source"},
+            {"domain": "target"},
+            300,
+            source_ratio=30,  # the paper's r for PointMaze
+            version=1,  # v0 was the gymnasium-robotics maze, now OdirlPointMazeHardExploration-*-v0
+        ),
+        _pair(
+            "OdirlPointMazeHardExploration",
             "the horizontal obstacle between start and goal is three cells wide instead of one, "
             "closing the gap next to it: the way around is two cells further right",
             "odirl_envs.point_maze:make_point_maze",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+import numpy as np
 from imitation.algorithms.adversarial import airl as imitation_airl
 from imitation.algorithms.adversarial import gail as imitation_gail
 from imitation.rewards.reward_nets import BasicRewardNet, BasicShapedRewardNet, RewardNet
@@ -43,7 +44,7 @@ class AIRL(AdversarialAlgorithm):
     def __init__(
         self,
         policy: Any = "MlpPolicy",
-        env: Any = "OdirlPointMaze-target-v0",
+        env: Any = "OdirlPointMazeHardExploration-target-v0",
         demonstrations: Any = None,
         *,
         state_only: bool = True,
@@ -109,3 +110,121 @@ class GAIL(AdversarialAlgorithm):
 
     def _make_trainer(self, **kwargs: Any) -> Any:
         return imitation_gail.GAIL(**kwargs)
+
+
+class BC:
+    """Behaviour cloning (imitation's ``bc.BC``) of the generator's own policy, SB3-style.
+
+    The policy is the one the adversarial methods' PPO generator gets from the same
+    ``policy`` and ``policy_kwargs``, trained by maximum likelihood on the demonstrations'
+    ``(s, a)`` alone: the simplest imitation, with no env interaction (``num_timesteps``
+    stays 0). ``learn(total_timesteps)`` counts demonstration samples, as SB3 counts
+    env steps: ``ceil(total_timesteps / batch_size)`` minibatch updates.
+
+    :param policy: the policy (SB3 name or class), e.g. ``"MlpPolicy"``.
+    :param env: the env it will act in (an id or a VecEnv): its spaces, and ``get_env``.
+    :param demonstrations: imitation trajectories, a path to saved ones, or None for the
+        pair's bundled (source) demonstrations.
+    :param batch_size: demonstration samples per update.
+    :param learning_rate: Adam step size.
+    :param ent_weight: imitation's entropy bonus weight.
+    :param l2_weight: imitation's weight decay.
+    :param n_envs: envs of ``get_env`` when ``env`` is an id.
+    :param policy_kwargs: the policy's keyword arguments.
+    :param seed: seeds the policy's initialisation and the minibatch order.
+    :param verbose: 0 silent, 1 imitation's training log.
+    :param device: torch device.
+    """
+
+    algo_name = "BC"
+
+    def __init__(
+        self,
+        policy: Any = "MlpPolicy",
+        env: Any = "OdirlPointMaze-target-v1",
+        demonstrations: Any = None,
+        *,
+        batch_size: int = 256,
+        learning_rate: float = 1e-3,
+        ent_weight: float = 1e-3,
+        l2_weight: float = 0.0,
+        n_envs: int = 1,
+        policy_kwargs: dict[str, Any] | None = None,
+        seed: int | None = None,
+        verbose: int = 0,
+        device: Any = "auto",
+    ) -> None:
+        from imitation.algorithms import bc
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.utils import set_random_seed
+
+        from sb3_odirl.adversarial import check_demonstrations, env_id_of, load_demonstrations, make_env
+
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}.")
+        if seed is not None:
+            set_random_seed(seed)
+        self.env = make_env(env, n_envs, seed)
+        self.env_id = env_id_of(self.env)
+        self.demonstrations, _ = load_demonstrations(demonstrations, self.env_id)
+        check_demonstrations(self.demonstrations, self.env, batch_size)
+        self.batch_size, self.verbose = batch_size, verbose
+        # PPO only holds the policy (its architecture, save/load and predict); it never trains.
+        self.holder = PPO(policy, self.env, policy_kwargs=policy_kwargs, seed=seed, device=device, verbose=0)
+        self.trainer = bc.BC(
+            observation_space=self.env.observation_space,
+            action_space=self.env.action_space,
+            rng=np.random.default_rng(seed),
+            policy=self.holder.policy,
+            demonstrations=self.demonstrations,
+            batch_size=batch_size,
+            optimizer_kwargs={"lr": learning_rate},
+            ent_weight=ent_weight,
+            l2_weight=l2_weight,
+            device=device,
+        )
+        self.samples_seen = 0
+
+    @property
+    def policy(self) -> Any:
+        """The cloned policy."""
+        return self.holder.policy
+
+    @property
+    def num_timesteps(self) -> int:
+        """Env steps taken: always 0 (BC learns from the demonstrations only)."""
+        return 0
+
+    def get_env(self) -> Any:
+        """The env it acts in."""
+        return self.env
+
+    def get_vec_normalize_env(self) -> None:
+        """BC acts on raw observations."""
+        return None
+
+    def learn(self, total_timesteps: int, callback: Any = None, progress_bar: bool = False) -> BC:
+        """Train on ``total_timesteps`` demonstration samples (whole minibatches); return self."""
+        if total_timesteps < 1:
+            raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}.")
+        n_batches = -(-int(total_timesteps) // self.batch_size)
+        self.trainer.train(n_batches=n_batches, progress_bar=progress_bar, log_interval=10**9)
+        self.samples_seen += n_batches * self.batch_size
+        return self
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False
+    ) -> tuple[np.ndarray, Any]:
+        """The cloned policy's action, as SB3's ``predict``."""
+        return self.holder.predict(observation, state, episode_start, deterministic)
+
+    def save(self, path: Any) -> None:
+        """Save the policy as an SB3 PPO zip (``PPO.load`` or :meth:`load` reads it)."""
+        self.holder.save(path)
+
+    @classmethod
+    def load(cls, path: Any, device: Any = "auto") -> Any:
+        """The saved policy, as an SB3 PPO model (``predict`` works; it was never trained by PPO)."""
+        from stable_baselines3 import PPO
+
+        return PPO.load(path, device=device)

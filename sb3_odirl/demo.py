@@ -23,7 +23,7 @@ import numpy as np
 import odirl_envs
 from sb3_odirl.demos import provenance
 
-ENV_ID = "OdirlPointMaze-target-v0"
+ENV_ID = "OdirlPointMazeHardExploration-target-v0"
 #: The methods of the demo: (label, algo, overrides of the algo's YAML entry).
 METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "AIRL": ("airl", {}),
@@ -34,6 +34,9 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     # The oracle: PPO with the same settings on the target's ground-truth reward. How far the
     # generator gets in this budget when the reward is the task's own (no demonstrations).
     "PPO (ground truth)": ("ppo", {}),
+    # The upper reference for any learned reward in a target: AIRL on a *target* expert's
+    # demonstrations (no shift between demonstrations and training; OdirlPointMaze only).
+    "AIRL (target demonstrations)": ("airl", {"demonstrations": "target"}),
 }
 #: What ``make demo`` runs: the baseline, the paper's form and the variant chosen on tuning seeds (README).
 DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
@@ -75,6 +78,8 @@ def train_and_evaluate(
     if kwargs.get("alpha", 0) is None:
         kwargs.pop("alpha")
     budget = n_timesteps or budget
+    if kwargs.get("demonstrations") in ("source", "target"):  # which of the pair's bundled sets
+        kwargs["demonstrations"] = odirl_envs.load_demonstrations(env_id, kwargs["demonstrations"])
     started = time.time()
     if algo == "ppo":
         env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
@@ -156,7 +161,7 @@ class ExactMazeDD:
         import gymnasium as gym
 
         self.clip, self.tol = clip, tol
-        self.envs = {domain: gym.make(f"OdirlPointMaze-{domain}-v0") for domain in ("source", "target")}
+        self.envs = {domain: gym.make(f"OdirlPointMazeHardExploration-{domain}-v0") for domain in ("source", "target")}
         for env in self.envs.values():
             env.reset(seed=0)
 
@@ -304,7 +309,7 @@ def main(argv: list[str] | None = None) -> None:
         results = pool.starmap(train_and_evaluate, jobs)
         pool.close()  # let the workers exit before the with-block's terminate(), which could leak
         pool.join()  # their semaphores (a resource_tracker warning after the table)
-    expert = odirl_envs.load_stats("OdirlPointMaze")["target"]
+    expert = odirl_envs.load_stats("OdirlPointMazeHardExploration")["target"]
     print(table(results, expert))
     for r in results:
         if r["dd"]:

@@ -31,7 +31,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 
 import odirl_envs
-from odirl_envs.bundled import DEMONSTRATIONS_DIR, EXPERT_FILE, STATS_FILE, data_dir
+from odirl_envs.bundled import DEMONSTRATIONS_DIR, EXPERT_FILE, STATS_FILE, TARGET_DEMONSTRATIONS_DIR, data_dir
 
 #: Packages whose versions go into every stats file.
 PROVENANCE_PACKAGES = (
@@ -82,19 +82,29 @@ class Episodes:
         return out
 
 
-def run_expert(expert: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, deterministic: bool = True) -> Episodes:
-    """Roll out ``expert`` for exactly ``n_episodes`` episodes in ``env_id`` (raw observations)."""
+def run_expert(expert: Any, env_id: str, n_episodes: int, seed: int, deterministic: bool = True) -> Episodes:
+    """Roll out ``expert`` for exactly ``n_episodes`` episodes in ``env_id`` (raw observations).
+
+    :param expert: an SB3 model, or anything with SB3's ``predict(obs, state, episode_start, deterministic)``
+        (e.g. the maze's scripted :class:`~odirl_envs.paper_maze.RouteController`).
+    """
+    policy = expert
+    if not isinstance(expert, BaseAlgorithm):  # imitation takes SB3 models, or a callable policy
+
+        def policy(obs: np.ndarray, states: Any, episode_starts: Any) -> tuple[np.ndarray, None]:
+            return expert.predict(obs, deterministic=deterministic)[0], None
+
     venv = make_vec_env(env_id, n_envs=1, seed=seed, wrapper_class=RolloutInfoWrapper)
     try:
         trajectories = rollout.rollout(
-            expert,
+            policy,
             venv,
             rollout.make_min_episodes(n_episodes),
             rng=np.random.default_rng(seed),
             unwrap=True,
             exclude_infos=False,
             verbose=False,
-            deterministic_policy=deterministic,
+            deterministic_policy=deterministic and policy is expert,  # a callable decides for itself
         )
     finally:
         venv.close()
@@ -215,6 +225,110 @@ def bundle(
         },
         "provenance": provenance(started),
     }
+    with open(out / STATS_FILE, "w") as f:
+        json.dump(stats, f, indent=2)
+        f.write("\n")
+    return stats
+
+
+def bundle_scripted_maze(
+    n_episodes: int = 50,
+    noise_std: float = 0.1,
+    seed: int = 1000,
+    out_dir: str | os.PathLike | None = None,
+) -> dict[str, Any]:
+    """Write the paper's maze's bundle (pair ``OdirlPointMaze``): scripted experts, both domains' demonstrations.
+
+    Why scripted experts and not SAC (the paper's): the experiment needs source
+    demonstrations that use the part of the opening the target closes. SAC's closed-loop
+    policy can slide along the longer wall and still reach the target's goal, and which
+    route it learns depends on how long it trains (design notes); the scripted
+    :class:`~odirl_envs.paper_maze.RouteController` fixes the route, and is exact and cheap.
+
+    - source expert: through the source's opening (x = 0.3), blocked in the target;
+      its noisy episodes in the source are the demonstrations (``demonstrations/``);
+    - target expert: round the target's longer wall (x = 0.55); its noisy episodes in
+      the target (``target_demonstrations/``) serve the references trained on them.
+
+    Both experts are also run deterministically in both domains (``stats.json``), and
+    the share of source-demonstration transitions the target forbids is found by
+    replaying each one in the target.
+
+    :param n_episodes: episodes of each demonstration set and of each evaluation.
+    :param noise_std: std of the Gaussian action noise of the demonstrations.
+    :param seed: seed of the rollouts and of the noise.
+    :param out_dir: where to write; default the pair's package data folder.
+    """
+    import gymnasium as gym
+
+    from odirl_envs.paper_maze import DETOUR_ROUTE_X, SOURCE_ROUTE_X, RouteController, replay_transitions
+
+    started = time.time()
+    pair = odirl_envs.PAIRS["OdirlPointMaze"]
+    out = pathlib.Path(out_dir) if out_dir is not None else data_dir(pair.name)
+    out.mkdir(parents=True, exist_ok=True)
+    routes = {"source": SOURCE_ROUTE_X, "target": DETOUR_ROUTE_X}
+    demos = {
+        domain: run_expert(
+            RouteController(x, noise_std, seed=seed), getattr(pair, f"{domain}_id"), n_episodes, seed, False
+        )
+        for domain, x in routes.items()
+    }
+    experts = {
+        domain: {
+            "algo": "scripted",
+            "class": "odirl_envs.paper_maze.RouteController",
+            "opening_x": x,
+            "in_source": run_expert(RouteController(x), pair.source_id, n_episodes, seed).stats(),
+            "in_target": run_expert(RouteController(x), pair.target_id, n_episodes, seed).stats(),
+        }
+        for domain, x in routes.items()
+    }
+    obs = np.concatenate([t.obs[:-1] for t in demos["source"].trajectories])
+    acts = np.concatenate([t.acts for t in demos["source"].trajectories])
+    next_obs = np.concatenate([t.obs[1:] for t in demos["source"].trajectories])
+    env = gym.make(pair.target_id)
+    env.reset(seed=seed)
+    forbidden = np.abs(replay_transitions(env, obs, acts) - next_obs).max(axis=1) > 1e-6
+    env.close()
+
+    for name, domain in ((DEMONSTRATIONS_DIR, "source"), (TARGET_DEMONSTRATIONS_DIR, "target")):
+        tmp = out / (name + ".tmp")  # write, then move: a failure never leaves half a bundle
+        shutil.rmtree(tmp, ignore_errors=True)
+        serialize.save(tmp, demos[domain].trajectories)
+        shutil.rmtree(out / name, ignore_errors=True)
+        tmp.rename(out / name)
+    (out / EXPERT_FILE).unlink(missing_ok=True)  # scripted: nothing to load
+    stats = {
+        "pair": pair.name,
+        # The bundled demonstrations' expert in both domains (deterministic), as for every pair.
+        "source": experts["source"]["in_source"],
+        "target": experts["source"]["in_target"],
+        "demonstrations": {
+            "path": DEMONSTRATIONS_DIR,
+            **{k: v for k, v in demos["source"].stats().items() if k != "env_id"},
+            "env_id": pair.source_id,
+            "action_noise_std": noise_std,
+            "deterministic_expert": False,
+            "observations": "raw (no normalization)",
+            "forbidden_in_target": {
+                "transitions": int(forbidden.sum()),
+                "share": float(forbidden.mean()),
+                "how": "replayed in the target; forbidden where the next state differs by > 1e-6",
+            },
+        },
+        "target_demonstrations": {
+            "path": TARGET_DEMONSTRATIONS_DIR,
+            **{k: v for k, v in demos["target"].stats().items() if k != "env_id"},
+            "env_id": pair.target_id,
+            "action_noise_std": noise_std,
+            "deterministic_expert": False,
+        },
+        "expert": {**experts["source"], "why_scripted": bundle_scripted_maze.__doc__.split("\n\n")[1].strip()},
+        "target_expert": experts["target"],
+        "provenance": provenance(started),
+    }
+    stats["provenance"]["command"] = "python -m sb3_odirl.experts bundle OdirlPointMaze"
     with open(out / STATS_FILE, "w") as f:
         json.dump(stats, f, indent=2)
         f.write("\n")

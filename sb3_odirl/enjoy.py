@@ -1,4 +1,4 @@
-"""``python -m sb3_odirl.enjoy --algo odirl --env OdirlPointMaze-target-v0 -f logs/``: rl_zoo3's own enjoy.
+"""``python -m sb3_odirl.enjoy --algo odirl --env OdirlPointMaze-target-v1 -f logs/``: rl_zoo3's own enjoy.
 
 Loads a model trained by ``python -m sb3_odirl.train`` and runs its policy in the
 target env, with every rl-zoo enjoy flag (``-n``, ``--exp-id``, ``--load-best``,

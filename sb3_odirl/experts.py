@@ -32,7 +32,9 @@ from sb3_odirl.zoo_config import load_hyperparams, split_run_keys
 
 DEFAULT_LOG_FOLDER = pathlib.Path("runs/experts")
 #: Demonstration episodes bundled per pair (within the repo's 30 MB budget for all bundles).
-DEMO_EPISODES = {"OdirlPointMaze": 50, "OdirlHalfCheetah": 25, "OdirlAnt": 25}
+DEMO_EPISODES = {"OdirlPointMaze": 50, "OdirlPointMazeHardExploration": 50, "OdirlHalfCheetah": 25, "OdirlAnt": 25}
+#: The pair whose experts are scripted (``demos.bundle_scripted_maze`` says why); nothing to train.
+SCRIPTED_PAIR = "OdirlPointMaze"
 _CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
 
@@ -233,6 +235,9 @@ def main(argv: list[str] | None = None) -> None:
             config=args.conf_file,
         )
         print(folder)
+    elif args.command == "bundle" and odirl_envs.pair_of(args.pair).name == SCRIPTED_PAIR:
+        stats = demos.bundle_scripted_maze(args.episodes or DEMO_EPISODES[SCRIPTED_PAIR], seed=args.rollout_seed)
+        print(demos.format_stats([stats]))
     elif args.command == "bundle":
         pair = odirl_envs.pair_of(args.pair)
         folder = run_dir(pair.name, args.seed, args.log_folder)

@@ -1,4 +1,4 @@
-"""``python -m sb3_odirl.train --algo odirl --env OdirlPointMaze-target-v0 [zoo flags]``: rl_zoo3's own train.
+"""``python -m sb3_odirl.train --algo odirl --env OdirlPointMaze-target-v1 [zoo flags]``: rl_zoo3's own train.
 
 Every rl-zoo flag works as in ``python -m rl_zoo3.train`` (``-n``, ``--seed``,
 ``--eval-freq``, ``--save-freq``, ``-tb``, ``-P``, ``-i``, ``--log-folder``,

@@ -74,7 +74,9 @@ def scripted_maze_demonstrations(n_episodes: int = 4, seed: int = 0, path=None):
 
     from odirl_envs.point_maze import SOURCE_GAP_PATH
 
-    venv = make_vec_env("OdirlPointMaze-source-v0", n_envs=1, seed=seed, wrapper_class=RolloutInfoWrapper)
+    venv = make_vec_env(
+        "OdirlPointMazeHardExploration-source-v0", n_envs=1, seed=seed, wrapper_class=RolloutInfoWrapper
+    )
     controller = WaypointController(venv.envs[0], path or SOURCE_GAP_PATH)
 
     def policy(obs, states, episode_starts):

@@ -14,7 +14,7 @@ def test_speed_benchmark_writes_its_json(tmp_path):
     main(
         [
             "--pairs",
-            "OdirlPointMaze",
+            "OdirlPointMazeHardExploration",
             "--rounds",
             "1",
             "--repeats",
@@ -69,7 +69,7 @@ def test_dd_expert_report_of_a_saved_model(tmp_path):
 
     model = ODIRL(
         "MlpPolicy",
-        "OdirlPointMaze-target-v0",
+        "OdirlPointMazeHardExploration-target-v0",
         seed=0,
         n_steps=256,
         policy_kwargs=dict(net_arch=[8]),

@@ -14,11 +14,18 @@ from sb3_odirl.demo import dd_on_infeasible, expert_transitions, main, reward_gr
 
 
 def test_odirl_needs_nothing_but_the_target_id():
-    model = ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", seed=0, n_steps=256, policy_kwargs=dict(net_arch=[8]))
+    model = ODIRL(
+        "MlpPolicy", "OdirlPointMazeHardExploration-target-v0", seed=0, n_steps=256, policy_kwargs=dict(net_arch=[8])
+    )
     assert len(model.demonstrations) == 50  # the pair's bundled demonstrations
-    assert model.source_env.get_attr("spec")[0].id == "OdirlPointMaze-source-v0"
+    assert model.source_env.get_attr("spec")[0].id == "OdirlPointMazeHardExploration-source-v0"
     assert model.trainer.alpha == 100.0 and model.trainer.correction == "paper"  # the paper's defaults
-    assert ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", correction="consistent", n_steps=256).trainer.alpha == 1.0
+    assert (
+        ODIRL(
+            "MlpPolicy", "OdirlPointMazeHardExploration-target-v0", correction="consistent", n_steps=256
+        ).trainer.alpha
+        == 1.0
+    )
     assert model.learn(256) is model and model.num_timesteps == 256
 
 
@@ -50,7 +57,9 @@ def test_demo_prints_the_table_and_draws_the_figure(tmp_path, capsys):
 
 
 def test_reward_grid_is_state_only_and_leaves_the_normalization_alone():
-    model = ODIRL("MlpPolicy", "OdirlPointMaze-target-v0", seed=0, n_steps=256, policy_kwargs=dict(net_arch=[8]))
+    model = ODIRL(
+        "MlpPolicy", "OdirlPointMazeHardExploration-target-v0", seed=0, n_steps=256, policy_kwargs=dict(net_arch=[8])
+    )
     model.learn(256)
     norm = model.reward_net.base.mlp.normalize_input  # RunningNorm of g's input
     before = {k: v.clone() for k, v in norm.state_dict().items()}
@@ -66,12 +75,12 @@ def test_reward_grid_is_state_only_and_leaves_the_normalization_alone():
 
 
 def test_dd_on_infeasible_scores_a_perfect_and_a_blind_estimator():
-    obs, acts, next_obs = expert_transitions(odirl_envs.load_demonstrations("OdirlPointMaze")[:5])
+    obs, acts, next_obs = expert_transitions(odirl_envs.load_demonstrations("OdirlPointMazeHardExploration")[:5])
     blind = dd_on_infeasible(obs, acts, next_obs, np.zeros(len(obs)))
     assert 0 < blind["infeasible_share"] < 1
     assert blind["dd_infeasible_auc"] == 0.5  # a constant cannot rank
     # An oracle: -10 where the target cannot make the transition, 0 elsewhere.
-    env = gym.make("OdirlPointMaze-target-v0")
+    env = gym.make("OdirlPointMazeHardExploration-target-v0")
     env.reset(seed=0)
     truth = np.where(infeasible_transitions(env, obs, acts, next_obs), -10.0, 0.0)
     oracle = dd_on_infeasible(obs, acts, next_obs, truth)
@@ -92,7 +101,7 @@ def test_exact_maze_dd_signs_where_the_walls_differ(make_env):
     far, above_gap = cell_center(exact.envs["source"], (3, 3)), cell_center(exact.envs["source"], (1, 2))
     for xy in (far, above_gap + np.array([0.0, -0.45])):
         for domain in ("source", "target"):
-            env = make_env(f"OdirlPointMaze-{domain}-v0")
+            env = make_env(f"OdirlPointMazeHardExploration-{domain}-v0")
             env.reset(seed=0)
             vel = np.array([0.0, -3.0])
             set_mujoco_state(env, xy.copy(), vel.copy())

@@ -64,7 +64,9 @@ def test_pair_lookup_and_errors():
     assert ant.ids == ("OdirlAnt-source-v0", "OdirlAnt-target-v0")
     assert ant.domain_of("OdirlAnt-target-v0") == "target"
     assert set(ALL_IDS) <= set(gym.registry)
-    with pytest.raises(odirl_envs.UnknownPairError, match="OdirlPointMaze, OdirlHalfCheetah, OdirlAnt"):
+    with pytest.raises(
+        odirl_envs.UnknownPairError, match="OdirlPointMaze, OdirlPointMazeHardExploration, OdirlHalfCheetah, OdirlAnt"
+    ):
         odirl_envs.PAIRS["OdirlHopper"]
     with pytest.raises(KeyError, match="OdirlAnt-target-v0"):
         odirl_envs.pair_of("Ant-v4")
@@ -175,7 +177,10 @@ def test_only_disabled_entries_change_the_dynamics(name, make_env):
 
 
 def test_point_maze_gap_path_works_only_in_the_source(make_env):
-    source, target = make_env("OdirlPointMaze-source-v0"), make_env("OdirlPointMaze-target-v0")
+    source, target = (
+        make_env("OdirlPointMazeHardExploration-source-v0"),
+        make_env("OdirlPointMazeHardExploration-target-v0"),
+    )
     for seed in range(3):
         through_gap_source = run_controller(source, WaypointController(source, SOURCE_GAP_PATH), seed)
         through_gap_target = run_controller(target, WaypointController(target, SOURCE_GAP_PATH), seed)
@@ -193,7 +198,7 @@ def test_point_maze_gap_path_works_only_in_the_source(make_env):
 
 
 def test_point_maze_reward_goal_and_start(make_env):
-    env = make_env("OdirlPointMaze-target-v0")
+    env = make_env("OdirlPointMazeHardExploration-target-v0")
     goal = cell_center(env, (3, 1))
     start = cell_center(env, (1, 1))
     for seed in range(20):
@@ -213,7 +218,10 @@ def test_point_maze_reward_goal_and_start(make_env):
 
 
 def test_point_maze_same_dynamics_away_from_the_obstacle(make_env):
-    source, target = make_env("OdirlPointMaze-source-v0"), make_env("OdirlPointMaze-target-v0")
+    source, target = (
+        make_env("OdirlPointMazeHardExploration-source-v0"),
+        make_env("OdirlPointMazeHardExploration-target-v0"),
+    )
     source.reset(seed=0)
     target.reset(seed=0)
     down = np.array([0.0, -1.0], dtype=np.float32)
@@ -233,11 +241,14 @@ def test_point_maze_same_dynamics_away_from_the_obstacle(make_env):
 
 def test_replaying_source_demonstrations_finds_the_ones_the_target_forbids(make_env):
     """Deterministic dynamics: the source replays its own demos exactly; the target misses near the gap."""
-    demos = odirl_envs.load_demonstrations("OdirlPointMaze")[:10]
+    demos = odirl_envs.load_demonstrations("OdirlPointMazeHardExploration")[:10]
     obs = np.concatenate([t.obs[:-1] for t in demos])
     acts = np.concatenate([t.acts for t in demos])
     next_obs = np.concatenate([t.obs[1:] for t in demos])
-    source, target = make_env("OdirlPointMaze-source-v0"), make_env("OdirlPointMaze-target-v0")
+    source, target = (
+        make_env("OdirlPointMazeHardExploration-source-v0"),
+        make_env("OdirlPointMazeHardExploration-target-v0"),
+    )
     for env in (source, target):
         env.reset(seed=0)
     np.testing.assert_allclose(replay_transitions(source, obs, acts), next_obs, atol=1e-9)
@@ -250,7 +261,7 @@ def test_replaying_source_demonstrations_finds_the_ones_the_target_forbids(make_
 
 
 def test_point_maze_construction_leaves_no_temp_files(make_env):
-    for env_id in ("OdirlPointMaze-source-v0", "OdirlPointMaze-target-v0"):
+    for env_id in ("OdirlPointMazeHardExploration-source-v0", "OdirlPointMazeHardExploration-target-v0"):
         path = make_env(env_id).unwrapped.maze_env.tmp_xml_file_path
         assert path.startswith(tempfile.gettempdir()) and path.endswith(".xml")
         assert not os.path.exists(path)

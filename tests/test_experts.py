@@ -27,14 +27,14 @@ TINY_SAC = {
 @pytest.fixture
 def tiny_config(tmp_path):
     path = tmp_path / "sac.yml"
-    path.write_text(yaml.safe_dump({"OdirlPointMaze-source-v0": {"n_timesteps": 600, **TINY_SAC}}))
+    path.write_text(yaml.safe_dump({"OdirlPointMazeHardExploration-source-v0": {"n_timesteps": 600, **TINY_SAC}}))
     return path
 
 
 def tiny_expert(folder, seed: int, config) -> object:
     """A 600-step SAC 'expert' on the PointMaze source, with one evaluation and one checkpoint."""
     return train_expert(
-        "OdirlPointMaze",
+        "OdirlPointMazeHardExploration",
         seed=seed,
         log_folder=folder,
         eval_freq=600,
@@ -56,7 +56,7 @@ def tmp_data_root(tmp_path, monkeypatch):
 def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root):
     logs = tmp_path / "runs"
     kwargs = dict(log_folder=logs, eval_freq=300, n_eval_episodes=1, save_freq=300, verbose=0, config=tiny_config)
-    folder = train_expert("OdirlPointMaze", seed=1, **kwargs)
+    folder = train_expert("OdirlPointMazeHardExploration", seed=1, **kwargs)
     assert latest_checkpoint(folder)[1] == 600
     # Every model checkpoint is kept, only the newest replay buffer.
     assert sorted(p.name for p in (folder / "checkpoints").glob("*.pkl")) == ["rl_model_replay_buffer_600_steps.pkl"]
@@ -64,42 +64,42 @@ def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root
     evaluations = np.load(folder / "evaluations.npz")["timesteps"].tolist()
     assert evaluations == [300, 600]
     # Resume to a larger budget: it continues from 600 steps with the replay buffer, not from 0.
-    train_expert("OdirlPointMaze", seed=1, total_timesteps=900, **kwargs)
+    train_expert("OdirlPointMazeHardExploration", seed=1, total_timesteps=900, **kwargs)
     assert latest_checkpoint(folder)[1] == 900
     assert np.load(folder / "evaluations.npz")["timesteps"].tolist() == [300, 600, 900]
     log = [json.loads(line) for line in (folder / "train_log.jsonl").read_text().splitlines()]
     assert [(e["from_steps"], e["to_steps"]) for e in log] == [(0, 600), (600, 900)]
     # Already done: a no-op.
-    train_expert("OdirlPointMaze", seed=1, total_timesteps=900, **kwargs)
+    train_expert("OdirlPointMazeHardExploration", seed=1, total_timesteps=900, **kwargs)
     assert len((folder / "train_log.jsonl").read_text().splitlines()) == 2
 
     facts = training_facts(folder, folder / "best_model.zip")
     assert facts["trained_steps"] == 900 and facts["selected_at_steps"] in (300, 600, 900)
-    stats = demos.bundle("OdirlPointMaze", folder / "best_model.zip", n_episodes=2, expert_info=facts)
-    trajectories = odirl_envs.load_demonstrations("OdirlPointMaze")
+    stats = demos.bundle("OdirlPointMazeHardExploration", folder / "best_model.zip", n_episodes=2, expert_info=facts)
+    trajectories = odirl_envs.load_demonstrations("OdirlPointMazeHardExploration")
     assert len(trajectories) == 2 and all(len(t.acts) == 300 for t in trajectories)
     assert stats["demonstrations"]["transitions"] == 600
     assert stats["source"]["episodes"] == stats["target"]["episodes"] == 2
     assert 0 <= stats["source"]["success_rate"] <= stats["source"]["reached_rate"] <= 1
-    assert stats["expert"]["sha256"] == demos.sha256(tmp_data_root / "OdirlPointMaze" / "expert.zip")
+    assert stats["expert"]["sha256"] == demos.sha256(tmp_data_root / "OdirlPointMazeHardExploration" / "expert.zip")
     assert stats["provenance"]["packages"]["imitation"] == "1.0.1"
     # The returns in the stats are the demonstrations' own.
     returns = [float(np.sum(t.rews)) for t in trajectories]
     assert stats["source"]["return_mean"] == pytest.approx(np.mean(returns))
     # Raw observations: the first one is the (noised) start cell, not a normalized value.
     assert np.all(np.abs(trajectories[0].obs[0, :2] - np.array([-1.5, 1.0])) <= 0.1 + 1e-9)
-    expert = odirl_envs.load_expert("OdirlPointMaze")
+    expert = odirl_envs.load_expert("OdirlPointMazeHardExploration")
     action, _ = expert.predict(trajectories[0].obs[0], deterministic=True)
     np.testing.assert_allclose(action, trajectories[0].acts[0], atol=1e-6)
 
 
 def test_evaluate_command_prints_the_bundled_figures(tmp_path, tiny_config, tmp_data_root, capsys):
     folder = tiny_expert(tmp_path, 2, tiny_config)
-    demos.bundle("OdirlPointMaze", folder / "final_model.zip", n_episodes=1)
-    main(["evaluate", "OdirlPointMaze", "--fresh", "1"])
+    demos.bundle("OdirlPointMazeHardExploration", folder / "final_model.zip", n_episodes=1)
+    main(["evaluate", "OdirlPointMazeHardExploration", "--fresh", "1"])
     out = capsys.readouterr().out
     assert "Bundled (from stats.json)" in out and "Fresh evaluation" in out
-    assert out.count("| OdirlPointMaze | 1 |") == 2
+    assert out.count("| OdirlPointMazeHardExploration | 1 |") == 2
 
 
 def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_config, tmp_data_root):
@@ -108,15 +108,15 @@ def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_con
     with pytest.raises(bundled.BundledDataError, match=r"expert\.zip.*bundle OdirlAnt"):
         odirl_envs.load_expert("OdirlAnt")
     folder = tiny_expert(tmp_path, 3, tiny_config)
-    demos.bundle("OdirlPointMaze", folder / "final_model.zip", n_episodes=2)
-    data = tmp_data_root / "OdirlPointMaze"
+    demos.bundle("OdirlPointMazeHardExploration", folder / "final_model.zip", n_episodes=2)
+    data = tmp_data_root / "OdirlPointMazeHardExploration"
     backup = tmp_path / "backup"
     shutil.copytree(data, backup)
 
     arrow = next((data / "demonstrations").glob("*.arrow"))
     arrow.write_bytes(arrow.read_bytes()[:100])  # truncated
-    with pytest.raises(bundled.BundledDataError, match=r"Corrupt demonstrations.*bundle OdirlPointMaze"):
-        odirl_envs.load_demonstrations("OdirlPointMaze")
+    with pytest.raises(bundled.BundledDataError, match=r"Corrupt demonstrations.*bundle OdirlPointMazeHardExploration"):
+        odirl_envs.load_demonstrations("OdirlPointMazeHardExploration")
 
     shutil.rmtree(data)
     shutil.copytree(backup, data)
@@ -124,15 +124,15 @@ def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_con
     stats["demonstrations"]["episodes"] = 3
     (data / "stats.json").write_text(json.dumps(stats))
     with pytest.raises(bundled.BundledDataError, match=r"hold 2 episodes / 600 transitions but stats\.json says 3"):
-        odirl_envs.load_demonstrations("OdirlPointMaze")
+        odirl_envs.load_demonstrations("OdirlPointMazeHardExploration")
 
     (data / "stats.json").write_text("{not json")
     with pytest.raises(bundled.BundledDataError, match="Unreadable stats file"):
-        odirl_envs.load_stats("OdirlPointMaze")
+        odirl_envs.load_stats("OdirlPointMazeHardExploration")
 
     (data / "expert.zip").write_bytes(b"not a zip")
     with pytest.raises(bundled.BundledDataError, match=r"Corrupt expert.*expert\.zip"):
-        odirl_envs.load_expert("OdirlPointMaze")
+        odirl_envs.load_expert("OdirlPointMazeHardExploration")
     with pytest.raises(odirl_envs.UnknownPairError):
         odirl_envs.load_demonstrations("OdirlHopper")
 
@@ -141,11 +141,11 @@ def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_con
 
 #: Quality floors of the bundled experts in their source domain (issue "Experts and demonstrations").
 FLOORS = {
-    "OdirlPointMaze": ("success_rate", 0.95),
+    "OdirlPointMazeHardExploration": ("success_rate", 0.95),
     "OdirlHalfCheetah": ("return_mean", 4000.0),
     "OdirlAnt": ("return_mean", 2500.0),
 }
-MIN_EPISODES = {"OdirlPointMaze": 20, "OdirlHalfCheetah": 10, "OdirlAnt": 10}
+MIN_EPISODES = {"OdirlPointMazeHardExploration": 20, "OdirlHalfCheetah": 10, "OdirlAnt": 10}
 
 
 def _bundled_or_skip(name: str) -> dict:

@@ -19,7 +19,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_odirl import AIRL, GAIL, ODIRL, dd_logit_offsets
 from sb3_odirl.odirl import CORRECTIONS, USES_GENERATOR_DD
 
-MAZE = "OdirlPointMaze-target-v0"
+MAZE = "OdirlPointMazeHardExploration-target-v0"
 #: A tiny generator and discriminator: a round is 256 target steps.
 TINY = dict(
     n_steps=256,
@@ -229,7 +229,7 @@ def test_learn_completes_partial_rounds_as_sb3_does(maze_demos):
 def test_pair_defaults_source_env_ratio_and_demonstrations(maze_demos):
     model = ODIRL("MlpPolicy", MAZE, maze_demos, **TINY, **TINY_DD)
     assert model.source_ratio == 30  # the paper's r for PointMaze
-    assert model.source_env.get_attr("spec")[0].id == "OdirlPointMaze-source-v0"
+    assert model.source_env.get_attr("spec")[0].id == "OdirlPointMazeHardExploration-source-v0"
 
 
 def test_save_load_round_trip_in_a_fresh_process(tmp_path, maze_demos):
@@ -309,7 +309,9 @@ def test_bad_input_fails_before_training(maze_demos):
         ODIRL("MlpPolicy", MAZE, maze_demos, correction="flipped")
     with pytest.raises(TypeError, match=r"needs a stochastic generator policy.*TD3Policy"):
         ODIRL("MlpPolicy", MAZE, maze_demos, generator_class=TD3, **TINY_DD)
-    with pytest.raises(ValueError, match=r"Unknown env id 'OdirlHopper-target-v0'.*OdirlPointMaze-source-v0"):
+    with pytest.raises(
+        ValueError, match=r"Unknown env id 'OdirlHopper-target-v0'.*OdirlPointMazeHardExploration-source-v0"
+    ):
         ODIRL("MlpPolicy", "OdirlHopper-target-v0", maze_demos)
     with pytest.raises(ValueError, match="total_timesteps must be >= 1"):
         AIRL("MlpPolicy", MAZE, maze_demos, **TINY).learn(0)

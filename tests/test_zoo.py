@@ -12,7 +12,7 @@ import yaml
 
 from sb3_odirl.zoo import ConfigError, constructor_params, resolved_config, zoo_argv
 
-MAZE = "OdirlPointMaze-target-v0"
+MAZE = "OdirlPointMazeHardExploration-target-v0"
 #: Tiny overrides through rl-zoo's own -params flag.
 TINY = ["n_steps:64", "n_envs:2", "batch_size:64", "n_epochs:1", "demo_batch_size:128"]
 TINY_ODIRL = ["classifier_updates_per_round:2", "dd_warmup_updates:1", "dd_warmup_source:1"]
@@ -108,7 +108,7 @@ def test_yaml_errors_name_the_key_and_the_file(tmp_path):
 
 def test_every_shipped_config_entry_is_valid():
     for algo in ("odirl", "airl", "gail", "ppo"):
-        for env_id in ("OdirlPointMaze-target-v0", "OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):
+        for env_id in ("OdirlPointMazeHardExploration-target-v0", "OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):
             resolved = yaml.safe_load(resolved_config(algo, env_id).read_text())[env_id]
             assert "inherit" not in resolved and resolved["gamma"] == 0.995
 

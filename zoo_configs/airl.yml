@@ -3,7 +3,16 @@
 # env id. `inherit: generator` takes generator.yml's entry (PPO, budget); ODIRL's and
 # GAIL's entries inherit these in turn, so all share generator and discriminator.
 
-OdirlPointMaze-target-v0: &discriminator
+OdirlPointMaze-target-v1: &paper_maze
+  inherit: generator
+  demo_batch_size: 1024
+  n_disc_updates_per_round: 4
+  disc_learning_rate: !!float 3e-4
+
+OdirlPointMaze-source-v1:   # AIRL in the source on its own demonstrations: the no-shift reference
+  <<: *paper_maze
+
+OdirlPointMazeHardExploration-target-v0: &discriminator
   inherit: generator
   demo_batch_size: 1024
   n_disc_updates_per_round: 4

@@ -2,7 +2,10 @@
 # source's bundled demonstrations: the paper's GAIL baseline. Same generator and
 # discriminator settings as AIRL.
 
-OdirlPointMaze-target-v0:
+OdirlPointMaze-target-v1:
+  inherit: airl
+
+OdirlPointMazeHardExploration-target-v0:
   inherit: airl
 
 OdirlHalfCheetah-target-v0:

@@ -2,7 +2,24 @@
 # AIRL, GAIL and ODIRL (through airl.yml) and the PPO oracle (ppo.yml) all inherit
 # these with `inherit: generator`. Not an algorithm of its own; keyed by env id.
 
-OdirlPointMaze-target-v0: &maze
+# The paper's maze (OdirlPointMaze v1). One generator for every method and both domains.
+OdirlPointMaze-target-v1: &paper_maze
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  n_envs: 8
+  n_steps: 256            # x 8 envs = 2048 target steps per round
+  batch_size: 256
+  n_epochs: 5
+  learning_rate: !!float 3e-4
+  gamma: 0.995            # the paper's code
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+OdirlPointMaze-source-v1:   # AIRL in the source (the no-shift reference) and the PPO oracle there
+  <<: *paper_maze
+
+OdirlPointMazeHardExploration-target-v0: &maze
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   n_envs: 8
@@ -17,7 +34,7 @@ OdirlPointMaze-target-v0: &maze
 
 # The same in the maze's SOURCE, for the PPO oracle there only (how hard the source's
 # task is for this generator; no method trains in a source).
-OdirlPointMaze-source-v0:
+OdirlPointMazeHardExploration-source-v0:
   <<: *maze
 
 OdirlHalfCheetah-target-v0: &locomotion

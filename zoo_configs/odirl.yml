@@ -2,7 +2,17 @@
 # rl-zoo format, keyed by env id. `inherit: airl` takes that env's entry of airl.yml
 # (generator, discriminator, budget) and adds ODIRL's own keys below it.
 
-OdirlPointMaze-target-v0:
+OdirlPointMaze-target-v1:
+  inherit: airl
+  alpha: 100.0                        # the paper's code
+  correction: paper                   # Eq. (discriminator2)
+  source_ratio: 30                    # the paper's r for PointMaze
+  classifier_updates_per_round: 20    # the paper's code: one classifier step per 100 target steps
+  dd_warmup_source: 256
+  dd_warmup_updates: 100
+  classifier_kwargs: {hidden_sizes: [256, 256], learning_rate: !!float 3e-4, input_noise: 0.0, batch_size: 64}
+
+OdirlPointMazeHardExploration-target-v0:
   inherit: airl
   alpha: 100.0                        # the paper's code
   correction: paper                   # Eq. (discriminator2); see README for the variants

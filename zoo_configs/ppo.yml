@@ -1,10 +1,16 @@
 # PPO on the ground-truth reward in each TARGET: the oracle (speed benchmark, and how
 # good the generator can get when the reward is right). The generator's settings.
 
-OdirlPointMaze-target-v0:
+OdirlPointMaze-target-v1:
   inherit: generator
 
-OdirlPointMaze-source-v0:    # the oracle in the source: does this generator solve the task where the gap is open?
+OdirlPointMaze-source-v1:
+  inherit: generator
+
+OdirlPointMazeHardExploration-target-v0:
+  inherit: generator
+
+OdirlPointMazeHardExploration-source-v0:    # the oracle in the source: does this generator solve the task where the gap is open?
   inherit: generator
 
 OdirlHalfCheetah-target-v0:

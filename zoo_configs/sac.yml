@@ -3,7 +3,7 @@
 # Budgets are sized for 2 CPU cores (about 60 SAC steps/s with train_freq 1):
 # see README "Experts" for the measured returns and wall times.
 
-OdirlPointMaze-source-v0:
+OdirlPointMazeHardExploration-source-v0:
   n_timesteps: !!float 6e4
   policy: 'MlpPolicy'
   learning_starts: 1000

@@ -271,7 +271,7 @@ def main(argv: list[str] | None = None) -> None:
             )
             runs.append(r)
     # DD quality with the PointMaze entry's classifiers and ratio, data arriving in 2048-step rounds.
-    _, odirl = method_settings("odirl", odirl_envs.PAIRS["OdirlPointMaze"])
+    _, odirl = method_settings("odirl", odirl_envs.PAIRS["OdirlPointMazeHardExploration"])
     default, clf = odirl.get("classifier_updates_per_round", 20), odirl.get("classifier_kwargs", {})
     ratio = odirl.get("source_ratio", 30)
     quality = []
