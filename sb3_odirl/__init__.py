@@ -1,8 +1,8 @@
 """sb3-odirl: ODIRL (Off-Dynamics Inverse Reinforcement Learning from Hetero-Domain) for Stable-Baselines3."""
 
-from sb3_odirl.baselines import AIRL, GAIL
+from sb3_odirl.baselines import AIRL, BC, GAIL
 from sb3_odirl.dynamics import DynamicsDifference
 from sb3_odirl.odirl import ODIRL, ODIRLTrainer, dd_logit_offsets
 
-__all__ = ["AIRL", "GAIL", "ODIRL", "DynamicsDifference", "ODIRLTrainer", "dd_logit_offsets"]
+__all__ = ["AIRL", "BC", "GAIL", "ODIRL", "DynamicsDifference", "ODIRLTrainer", "dd_logit_offsets"]
 __version__ = "0.1.0"

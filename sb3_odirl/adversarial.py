@@ -133,6 +133,11 @@ class AdversarialAlgorithm:
     :param reward_net_kwargs: passed to the reward net.
     :param allow_variable_horizon: let episodes differ in length (default: the pair's
         ``not fixed_horizon``; False for unregistered envs, as imitation).
+    :param bc_pretrain_samples: before the first round, clone the demonstrations into the
+        generator's policy with imitation's behaviour cloning for this many demonstration
+        samples (0: no pretraining; the adversarial game then starts from a random policy).
+    :param bc_kwargs: imitation ``bc.BC`` arguments of that pretraining (``batch_size``,
+        ``ent_weight``, ``l2_weight``; ``learning_rate`` for its Adam).
     :param generator_class: the SB3 algorithm of the generator (PPO by default).
     :param generator_kwargs: more keyword arguments of the generator.
     :param learning_rate, n_steps, batch_size, n_epochs, gamma, gae_lambda, ent_coef,
@@ -159,6 +164,8 @@ class AdversarialAlgorithm:
         gen_replay_buffer_capacity: int | None = None,
         reward_net_kwargs: dict[str, Any] | None = None,
         allow_variable_horizon: bool | None = None,
+        bc_pretrain_samples: int = 0,
+        bc_kwargs: dict[str, Any] | None = None,
         generator_class: type[BaseAlgorithm] = PPO,
         generator_kwargs: dict[str, Any] | None = None,
         learning_rate: Any = None,
@@ -232,6 +239,10 @@ class AdversarialAlgorithm:
         )
         if self.vec_normalize is not None:
             self._normalize_generator_side(self.vec_normalize)
+        if bc_pretrain_samples < 0:
+            raise ValueError(f"bc_pretrain_samples must be >= 0, got {bc_pretrain_samples}.")
+        self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
+        self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
 
     def _normalize_generator_side(self, norm: VecNormalize) -> None:
         """Put the user's VecNormalize back on top, on the generator's side only.
@@ -336,6 +347,8 @@ class AdversarialAlgorithm:
         per_round = trainer.gen_train_timesteps
         if total_timesteps < 1:
             raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}.")
+        if self.bc_pretrain_samples and not self.bc_pretrained:
+            self.pretrain_generator_by_bc(self.bc_pretrain_samples)
         # As SB3's learn: whole rollouts until at least total_timesteps (a partial round is completed).
         n_rounds = -(-int(total_timesteps) // per_round)
         base_callback = trainer.gen_callback
@@ -361,6 +374,34 @@ class AdversarialAlgorithm:
             if user is not None:
                 user.on_training_end()
         return self
+
+    def pretrain_generator_by_bc(self, n_samples: int) -> None:
+        """Behaviour-clone the demonstrations into the generator's policy (imitation's ``bc.BC``).
+
+        The policy's log-std is cloned too, so the adversarial game starts from the
+        demonstrations' own action spread rather than from ``log_std_init``.
+        """
+        from imitation.algorithms import bc
+
+        kwargs = dict(self.bc_kwargs)
+        lr = kwargs.pop("learning_rate", 1e-3)
+        batch_size = int(kwargs.pop("batch_size", 256))
+        if self.vec_normalize is not None:
+            raise ValueError("bc_pretrain_samples with VecNormalize is not supported: BC would clone raw observations.")
+        cloner = bc.BC(
+            observation_space=self.env.observation_space,
+            action_space=self.env.action_space,
+            rng=np.random.default_rng(self.seed),
+            policy=self.generator.policy,
+            demonstrations=self.demonstrations,
+            batch_size=batch_size,
+            optimizer_kwargs={"lr": lr},
+            device=self.generator.device,
+            custom_logger=imit_logger.configure(tempfile.mkdtemp(prefix="sb3_odirl_bc_"), []),
+            **kwargs,
+        )
+        cloner.train(n_batches=-(-int(n_samples) // batch_size), progress_bar=False, log_interval=10**9)
+        self.bc_pretrained = True
 
     @staticmethod
     def _user_callback(callback: MaybeCallback) -> BaseCallback | None:
@@ -416,6 +457,7 @@ class AdversarialAlgorithm:
                 "global_step": self.trainer._global_step,
                 "disc_step": self.trainer._disc_step,
                 "extra": self._extra_state(),
+                "bc_pretrained": self.bc_pretrained,
             },
             state,
         )
@@ -474,6 +516,7 @@ class AdversarialAlgorithm:
         model.trainer._global_step, model.trainer._disc_step = state["global_step"], state["disc_step"]
         model.generator.num_timesteps = _saved_num_timesteps(gen_data)
         model._load_extra_state(state["extra"])
+        model.bc_pretrained = state.get("bc_pretrained", False)
         return model
 
 

@@ -6,6 +6,7 @@ demonstrations, as the paper's baselines are.
 
 from __future__ import annotations
 
+import tempfile
 from typing import Any, Literal
 
 import numpy as np
@@ -155,6 +156,7 @@ class BC:
         device: Any = "auto",
     ) -> None:
         from imitation.algorithms import bc
+        from imitation.util import logger as imit_logger
         from stable_baselines3 import PPO
         from stable_baselines3.common.utils import set_random_seed
 
@@ -182,6 +184,7 @@ class BC:
             ent_weight=ent_weight,
             l2_weight=l2_weight,
             device=device,
+            custom_logger=imit_logger.configure(tempfile.mkdtemp(prefix="sb3_odirl_BC_"), ["stdout"] if verbose else []),
         )
         self.samples_seen = 0
 

@@ -37,6 +37,9 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     # The upper reference for any learned reward in a target: AIRL on a *target* expert's
     # demonstrations (no shift between demonstrations and training; OdirlPointMaze only).
     "AIRL (target demonstrations)": ("airl", {"demonstrations": "target"}),
+    # Behaviour cloning of the generator's policy (no env steps; its budget counts demonstration samples).
+    "BC": ("bc", {}),
+    "BC (target demonstrations)": ("bc", {"demonstrations": "target"}),
 }
 #: What ``make demo`` runs: the baseline, the paper's form and the variant chosen on tuning seeds (README).
 DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
@@ -63,7 +66,7 @@ def train_and_evaluate(
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_odirl import AIRL, GAIL, ODIRL
+    from sb3_odirl import AIRL, BC, GAIL, ODIRL
     from sb3_odirl.evaluation import evaluate
     from sb3_odirl.zoo_config import model_kwargs
 
@@ -85,6 +88,9 @@ def train_and_evaluate(
         env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
         model: Any = PPO(policy, env, seed=seed, **kwargs)
         per_round = model.n_steps * env.num_envs
+    elif algo == "bc":
+        model = BC(policy, env_id, seed=seed, **kwargs)
+        per_round = model.batch_size
     else:
         model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[algo](policy, env_id, seed=seed, **kwargs)
         per_round = model.trainer.gen_train_timesteps
@@ -98,7 +104,8 @@ def train_and_evaluate(
         model.learn((point - done) * per_round, **({"reset_num_timesteps": False} if algo == "ppo" else {}))
         done = point
         result = evaluate(model, env_id, n_episodes)
-        history.append({"target_steps": model.num_timesteps, **result.summary()})
+        step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
+        history.append({"target_steps": model.num_timesteps, **step, **result.summary()})
     train_s = time.time() - started
     diagnostics = dd_diagnostics(model) if maze and isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")

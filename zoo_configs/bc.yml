@@ -1,0 +1,12 @@
+# Behaviour cloning (imitation's, through sb3_odirl.BC) of the generator's policy on a pair's
+# demonstrations: the simplest imitation, and a reference for the maze. n_timesteps counts
+# demonstration samples (SB3's name kept): 100 passes over the 15,000 bundled transitions.
+# The policy is the generator's (generator.yml's policy_kwargs).
+
+OdirlPointMaze-target-v1: &paper_maze
+  n_timesteps: !!float 1.5e6
+  policy: 'MlpPolicy'
+  batch_size: 256
+  learning_rate: !!float 1e-3
+  ent_weight: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[64, 64])"
