@@ -71,9 +71,7 @@ def make_env(env: str | VecEnv, n_envs: int, seed: int | None) -> VecEnv:
     if isinstance(env, VecEnv):
         return env
     if isinstance(env, gym.Env):
-        raise TypeError(
-            "Pass the env as an id (e.g. 'OdirlPointMazeHardExploration-target-v0') or as a VecEnv, not a gym.Env."
-        )
+        raise TypeError("Pass the env as an id (e.g. 'OdirlPointMaze-target-v1') or as a VecEnv, not a gym.Env.")
     if env not in gym.registry:
         raise ValueError(f"Unknown env id {env!r}. Registered ODIRL pairs: {', '.join(odirl_envs.env_ids())}.")
     return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=RolloutInfoWrapper)
@@ -154,7 +152,7 @@ class AdversarialAlgorithm:
     def __init__(
         self,
         policy: str | type = "MlpPolicy",
-        env: str | VecEnv = "OdirlPointMazeHardExploration-target-v0",
+        env: str | VecEnv = "OdirlPointMaze-target-v1",
         demonstrations: Any = None,
         *,
         n_envs: int = 1,

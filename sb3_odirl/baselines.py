@@ -45,7 +45,7 @@ class AIRL(AdversarialAlgorithm):
     def __init__(
         self,
         policy: Any = "MlpPolicy",
-        env: Any = "OdirlPointMazeHardExploration-target-v0",
+        env: Any = "OdirlPointMaze-target-v1",
         demonstrations: Any = None,
         *,
         state_only: bool = True,
@@ -184,7 +184,9 @@ class BC:
             ent_weight=ent_weight,
             l2_weight=l2_weight,
             device=device,
-            custom_logger=imit_logger.configure(tempfile.mkdtemp(prefix="sb3_odirl_BC_"), ["stdout"] if verbose else []),
+            custom_logger=imit_logger.configure(
+                tempfile.mkdtemp(prefix="sb3_odirl_BC_"), ["stdout"] if verbose else []
+            ),
         )
         self.samples_seen = 0
 

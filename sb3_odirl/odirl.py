@@ -326,7 +326,7 @@ def validate_odirl_args(
 
 
 class ODIRL(AIRLFacade):
-    """ODIRL, SB3-style: ``ODIRL("MlpPolicy", "OdirlPointMazeHardExploration-target-v0").learn(200_000)``.
+    """ODIRL, SB3-style: ``ODIRL("MlpPolicy", "OdirlPointMaze-target-v1").learn(200_000)``.
 
     AIRL (:class:`~sb3_odirl.baselines.AIRL`) trained in the target on source
     demonstrations, with ``alpha * DD`` on the expert logits (:class:`ODIRLTrainer`).
@@ -355,7 +355,7 @@ class ODIRL(AIRLFacade):
     def __init__(
         self,
         policy: Any = "MlpPolicy",
-        env: Any = "OdirlPointMazeHardExploration-target-v0",
+        env: Any = "OdirlPointMaze-target-v1",
         demonstrations: Any = None,
         *,
         source_env: Any = None,

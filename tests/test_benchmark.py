@@ -123,3 +123,18 @@ def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
     assert runs["ODIRL (paper)"]["source_steps"] == 512 // 100  # the locomotion ratio, from odirl.yml
     with pytest.raises(ValueError, match="PointMaze pair only"):
         compare_main([*argv, "--exact-dd", "--out", str(tmp_path / "other")])
+
+
+def test_results_table_counts_the_seeds_that_reach_the_goal(tmp_path):
+    from sb3_odirl.benchmark.table import load_runs, rows
+
+    def run(seed, reached):
+        final = {"reached_rate": reached, "success_rate": reached, "return_mean": -10.0 * seed}
+        return {"label": "AIRL", "env_id": "E", "seed": seed, "history": [final], "final": final}
+
+    for seed, reached in ((2, 0.95), (0, 1.0), (1, 0.5)):
+        (tmp_path / f"AIRL_seed{seed}.json").write_text(json.dumps(run(seed, reached)))
+    (tmp_path / "summary.json").write_text("{}")  # not a run
+    table = rows(load_runs([str(tmp_path)]))
+    assert len(table) == 3
+    assert "| 0,1,2 | 2 of 3 |" in table[2] and "1: 0.50 / 0.50 / -10.0" in table[2]

@@ -3,11 +3,17 @@
 # env id. `inherit: generator` takes generator.yml's entry (PPO, budget); ODIRL's and
 # GAIL's entries inherit these in turn, so all share generator and discriminator.
 
+# The paper's maze. Tuned on seeds 100-102 (README, "Results: the paper's maze"): 16
+# discriminator updates of 256 + 256 samples per round (4 of 1024 never separated the
+# generator's samples), and the generator starts from behaviour cloning of the
+# demonstrations (500k samples, ~33 passes), without which the policy saturates its
+# actions within a few rounds and parks above the wall or in a corner.
 OdirlPointMaze-target-v1: &paper_maze
   inherit: generator
-  demo_batch_size: 1024
-  n_disc_updates_per_round: 4
+  demo_batch_size: 256
+  n_disc_updates_per_round: 16
   disc_learning_rate: !!float 3e-4
+  bc_pretrain_samples: 500000
 
 OdirlPointMaze-source-v1:   # AIRL in the source on its own demonstrations: the no-shift reference
   <<: *paper_maze

@@ -3,6 +3,10 @@
 # these with `inherit: generator`. Not an algorithm of its own; keyed by env id.
 
 # The paper's maze (OdirlPointMaze v1). One generator for every method and both domains.
+# Tuned on seeds 100-102 (README, "Results: the paper's maze"): log_std_init -1 keeps the
+# policy's -log pi from swamping f in AIRL's logit (at std 1 the discriminator never
+# separates the generator's samples); for the adversarial methods the log-std is then
+# cloned from the demonstrations anyway (airl.yml's bc_pretrain_samples).
 OdirlPointMaze-target-v1: &paper_maze
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
@@ -14,7 +18,7 @@ OdirlPointMaze-target-v1: &paper_maze
   gamma: 0.995            # the paper's code
   gae_lambda: 0.95
   ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=[64, 64])"
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
 OdirlPointMaze-source-v1:   # AIRL in the source (the no-shift reference) and the PPO oracle there
   <<: *paper_maze

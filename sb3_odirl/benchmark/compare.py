@@ -51,6 +51,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
         action="store_true",
         help="diagnostic: ODIRL uses the exact DD from replays in both mazes instead of its estimate",
     )
+    parser.add_argument(
+        "--summary-only",
+        action="store_true",
+        help="train nothing: write summary.json from the runs there, marked partial if any asked for is missing",
+    )
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -59,11 +64,16 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     models.mkdir(parents=True, exist_ok=True)
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     started = time.time()
-    for seed in (int(s) for s in args.seeds.split(",")):
+    seeds = [int(s) for s in args.seeds.split(",")]
+    missing = [
+        f"{label} seed {seed}" for seed in seeds for label in args.methods if not run_file(out, label, seed).exists()
+    ]
+    for seed in seeds if not args.summary_only else ():
         for label in args.methods:
             path = run_file(out, label, seed)
             if path.exists():
                 continue
+            run_started = time.time()
             r = train_and_evaluate(
                 label,
                 seed,
@@ -76,10 +86,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
                 args.env,
             )
             r["overrides"], r["exact_dd"] = overrides, args.exact_dd
+            r["provenance"] = provenance(run_started)  # each run its own: several processes may share a folder
             path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
             print(label, seed, r["final"], flush=True)
+            missing.remove(f"{label} seed {seed}")
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
-    summary = {"runs": runs, "provenance": provenance(started)}
+    summary = {"partial": bool(missing), "missing": missing, "runs": runs, "provenance": provenance(started)}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
 
 

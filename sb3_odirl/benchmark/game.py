@@ -54,7 +54,7 @@ def round_stats(model: Any, expert: tuple[np.ndarray, ...], rng: np.random.Gener
     """The game's state now (see the module docstring), on ``n`` expert and ``n`` generator samples."""
     buffer = model.trainer._gen_replay_buffer.sample(n)
     idx = rng.choice(len(expert[0]), size=min(n, len(expert[0])), replace=False)
-    samples = {"expert": tuple(x[idx] for x in expert), "gen": (buffer["obs"], buffer["acts"], buffer["next_obs"])}
+    samples = {"expert": tuple(x[idx] for x in expert), "gen": (buffer.obs, buffer.acts, buffer.next_obs)}
     policy = model.generator.policy
     out: dict[str, Any] = {}
     for name, (obs, acts, next_obs) in samples.items():
