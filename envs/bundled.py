@@ -110,10 +110,12 @@ def load_expert(pair_name: str, device: str = "cpu", domain: str = "source") -> 
     from stable_baselines3 import SAC
 
     name = pair_of(pair_name).name
-    stats_path = data_dir(name) / STATS_FILE
-    info = load_stats(name).get("expert" if domain == "source" else "target_expert") if stats_path.is_file() else None
+    try:  # the stats say whether the expert is scripted; a SAC expert loads without them
+        info = load_stats(name).get("expert" if domain == "source" else "target_expert")
+    except BundledDataError:
+        info = None
     if domain != "source" and info is None:
-        raise _fail(stats_path, name, "No bundled target-domain expert")
+        raise _fail(data_dir(name) / STATS_FILE, name, "No bundled target-domain expert")
     if info is not None and info.get("algo") == "scripted":
         from odirl_envs.paper_maze import RouteController
 

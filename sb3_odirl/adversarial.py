@@ -398,7 +398,7 @@ class AdversarialAlgorithm:
             custom_logger=imit_logger.configure(tempfile.mkdtemp(prefix="sb3_odirl_bc_"), []),
             **kwargs,
         )
-        cloner.train(n_batches=-(-int(n_samples) // batch_size), progress_bar=False, log_interval=10**9)
+        train_bc(cloner, n_samples, batch_size)
         self.bc_pretrained = True
 
     @staticmethod
@@ -516,6 +516,19 @@ class AdversarialAlgorithm:
         model._load_extra_state(state["extra"])
         model.bc_pretrained = state.get("bc_pretrained", False)
         return model
+
+
+def train_bc(cloner: Any, n_samples: int, batch_size: int) -> int:
+    """Run imitation's ``BC.train`` for ``ceil(n_samples / batch_size)`` minibatches, quietly; return them.
+
+    imitation 1.0.1 logs its loss terms with ``float()`` of tensors that require grad, which
+    torch warns about on every log call; the values are right, so that one warning is muted.
+    """
+    n_batches = -(-int(n_samples) // batch_size)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True to a scalar")
+        cloner.train(n_batches=n_batches, progress_bar=False, log_interval=10**9)
+    return n_batches
 
 
 class _Forward(BaseCallback):

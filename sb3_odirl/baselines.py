@@ -209,12 +209,18 @@ class BC:
         return None
 
     def learn(self, total_timesteps: int, callback: Any = None, progress_bar: bool = False) -> BC:
-        """Train on ``total_timesteps`` demonstration samples (whole minibatches); return self."""
+        """Train on ``total_timesteps`` demonstration samples (whole minibatches); return self.
+
+        :param callback: must be None: BC takes no env steps to call an SB3 callback on.
+        :param progress_bar: accepted for SB3 compatibility (no bar is shown).
+        """
+        if callback is not None:
+            raise ValueError("BC takes no env steps, so SB3 callbacks would never be called; pass callback=None.")
         if total_timesteps < 1:
             raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}.")
-        n_batches = -(-int(total_timesteps) // self.batch_size)
-        self.trainer.train(n_batches=n_batches, progress_bar=progress_bar, log_interval=10**9)
-        self.samples_seen += n_batches * self.batch_size
+        from sb3_odirl.adversarial import train_bc
+
+        self.samples_seen += train_bc(self.trainer, total_timesteps, self.batch_size) * self.batch_size
         return self
 
     def predict(

@@ -141,11 +141,12 @@ def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_con
 
 #: Quality floors of the bundled experts in their source domain (issue "Experts and demonstrations").
 FLOORS = {
+    "OdirlPointMaze": ("success_rate", 0.95),
     "OdirlPointMazeHardExploration": ("success_rate", 0.95),
     "OdirlHalfCheetah": ("return_mean", 4000.0),
     "OdirlAnt": ("return_mean", 2500.0),
 }
-MIN_EPISODES = {"OdirlPointMazeHardExploration": 20, "OdirlHalfCheetah": 10, "OdirlAnt": 10}
+MIN_EPISODES = {"OdirlPointMaze": 50, "OdirlPointMazeHardExploration": 20, "OdirlHalfCheetah": 10, "OdirlAnt": 10}
 
 
 def _bundled_or_skip(name: str) -> dict:
@@ -168,7 +169,8 @@ def test_bundled_demonstrations_match_their_stats_and_spaces(name, make_env):
     assert stats["source"][key] >= floor
     # The expert-in-target reference is clearly worse than the source: the pair tests something.
     assert stats["target"]["return_mean"] < stats["source"]["return_mean"] - 2 * stats["source"]["return_std"]
-    assert stats["expert"]["sha256"] == demos.sha256(bundled.data_dir(name) / bundled.EXPERT_FILE)
+    if stats["expert"]["algo"] != "scripted":  # a scripted expert has no file
+        assert stats["expert"]["sha256"] == demos.sha256(bundled.data_dir(name) / bundled.EXPERT_FILE)
 
 
 @pytest.mark.parametrize("name", PAIR_NAMES)
