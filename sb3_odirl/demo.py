@@ -107,7 +107,8 @@ def train_and_evaluate(
         step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
         history.append({"target_steps": model.num_timesteps, **step, **result.summary()})
     train_s = time.time() - started
-    diagnostics = dd_diagnostics(model) if maze and isinstance(model, ODIRL) else {}
+    is_maze = odirl_envs.pair_of(env_id).name in ("OdirlPointMaze", "OdirlPointMazeHardExploration")
+    diagnostics = dd_diagnostics(model) if is_maze and isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")
     model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
     return {
@@ -137,20 +138,25 @@ def expert_transitions(trajectories: Any) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def dd_diagnostics(model: Any) -> dict[str, float]:
-    """DD on all expert transitions and on those starting in the closed gap, and the classifiers' support."""
+    """DD on all expert transitions, split by whether the target can make them, and the classifiers' support.
+
+    On the hard-exploration maze also DD on the transitions that start in its closed gap cell.
+    """
     obs, acts, next_obs = expert_transitions(model.demonstrations)
     dd = model.dynamics.dd(obs, acts, next_obs)
-    maze = model.env.envs[0].unwrapped.maze
-    centre = maze.cell_rowcol_to_xy(np.array(GAP_CELL))
-    in_gap = np.all(np.abs(obs[:, :2] - centre) <= 0.5, axis=1)
-    return {
+    out = {
         "dd_expert_mean": float(dd.mean()),
         "dd_expert_std": float(dd.std()),
-        "dd_gap_mean": float(dd[in_gap].mean()) if in_gap.any() else float("nan"),
-        "gap_transitions": int(in_gap.sum()),
         "expert_support": model.trainer.expert_support(),
-        **dd_on_infeasible(obs, acts, next_obs, dd),
+        **dd_on_infeasible(obs, acts, next_obs, dd, target_id=model.pair.target_id),
     }
+    if model.pair.name == "OdirlPointMazeHardExploration":
+        maze = model.env.envs[0].unwrapped.maze
+        centre = maze.cell_rowcol_to_xy(np.array(GAP_CELL))
+        in_gap = np.all(np.abs(obs[:, :2] - centre) <= 0.5, axis=1)
+        out["dd_gap_mean"] = float(dd[in_gap].mean()) if in_gap.any() else float("nan")
+        out["gap_transitions"] = int(in_gap.sum())
+    return out
 
 
 class ExactMazeDD:
@@ -183,23 +189,31 @@ class ExactMazeDD:
 
 
 def dd_on_infeasible(
-    obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray, dd: np.ndarray, tol: float = 1e-6
+    obs: np.ndarray,
+    acts: np.ndarray,
+    next_obs: np.ndarray,
+    dd: np.ndarray,
+    tol: float = 1e-6,
+    target_id: str = ENV_ID,
 ) -> dict[str, float]:
     """DD against the truth on expert transitions: 0 where the target can make them, -inf where not.
 
-    Each expert transition is replayed in a fresh target env
-    (:func:`odirl_envs.point_maze.replay_transitions`); it is infeasible there when the
+    Each expert transition is replayed in a fresh env ``target_id`` (one of the two mazes,
+    whose dynamics are deterministic: :func:`odirl_envs.point_maze.replay_transitions`,
+    :func:`odirl_envs.paper_maze.replay_transitions`); it is infeasible there when the
     replay misses the recorded s' by more than ``tol``. ``dd_infeasible_auc`` is the
     probability that a random infeasible transition gets a lower DD than a random
     feasible one: 1 for an estimator that ranks them right, 0.5 for a blind one.
     """
     import gymnasium as gym
 
-    from odirl_envs.point_maze import infeasible_transitions
+    from odirl_envs import paper_maze, point_maze
 
-    target_env = gym.make(ENV_ID)
+    replays = {"OdirlPointMaze": paper_maze, "OdirlPointMazeHardExploration": point_maze}
+    module = replays[odirl_envs.pair_of(target_id).name]
+    target_env = gym.make(target_id)
     target_env.reset(seed=0)
-    infeasible = infeasible_transitions(target_env, obs, acts, next_obs, tol)
+    infeasible = np.abs(module.replay_transitions(target_env, obs, acts) - np.asarray(next_obs)).max(axis=1) > tol
     target_env.close()
     result = {"infeasible_share": float(infeasible.mean())}
     if infeasible.any() and not infeasible.all():

@@ -1,4 +1,4 @@
-"""DD on the expert's transitions against the truth, for saved ODIRL models on OdirlPointMaze.
+"""DD on the expert's transitions against the truth, for saved ODIRL models on either maze.
 
 ``python -m sb3_odirl.benchmark.dd_expert runs/maze_models/maze_report/ODIRL_*.zip --out F``
 loads each model, evaluates its DD estimator on every bundled expert transition and
@@ -35,7 +35,7 @@ def expert_dd_report(path: str | pathlib.Path) -> dict[str, Any]:
         "transitions": len(obs),
         "dd_expert_mean": float(dd.mean()),
         "dd_expert_std": float(dd.std()),
-        **dd_on_infeasible(obs, acts, next_obs, dd),
+        **dd_on_infeasible(obs, acts, next_obs, dd, target_id=model.pair.target_id),
     }
 
 
