@@ -23,7 +23,10 @@ import numpy as np
 import odirl_envs
 from sb3_odirl.demos import provenance
 
-ENV_ID = "OdirlPointMazeHardExploration-target-v0"
+#: The demo's (and the benchmarks' default) target: the paper's own maze.
+ENV_ID = "OdirlPointMaze-target-v1"
+#: The gymnasium-robotics maze of the earlier results (its gap-cell and exact-DD diagnostics).
+HARD_MAZE_ID = "OdirlPointMazeHardExploration-target-v0"
 #: The methods of the demo: (label, algo, overrides of the algo's YAML entry).
 METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "AIRL": ("airl", {}),
@@ -72,9 +75,10 @@ def train_and_evaluate(
 
     th.set_num_threads(1)
     algo, method_overrides = METHODS[label]
-    maze = env_id == ENV_ID
-    if exact_dd and not maze:
-        raise ValueError(f"exact_dd replays transitions in the PointMaze pair only, not in {env_id}.")
+    pair_name = odirl_envs.pair_of(env_id).name
+    maze = pair_name in ("OdirlPointMaze", "OdirlPointMazeHardExploration")
+    if exact_dd and env_id != HARD_MAZE_ID:
+        raise ValueError(f"exact_dd replays transitions in {HARD_MAZE_ID} only, not in {env_id}.")
     budget, policy, kwargs = model_kwargs(algo, env_id)
     kwargs.update({k: v for k, v in method_overrides.items()})
     kwargs.update(overrides or {})
@@ -107,8 +111,7 @@ def train_and_evaluate(
         step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
         history.append({"target_steps": model.num_timesteps, **step, **result.summary()})
     train_s = time.time() - started
-    is_maze = odirl_envs.pair_of(env_id).name in ("OdirlPointMaze", "OdirlPointMazeHardExploration")
-    diagnostics = dd_diagnostics(model) if is_maze and isinstance(model, ODIRL) else {}
+    diagnostics = dd_diagnostics(model) if maze and isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")
     model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
     return {
@@ -194,7 +197,7 @@ def dd_on_infeasible(
     next_obs: np.ndarray,
     dd: np.ndarray,
     tol: float = 1e-6,
-    target_id: str = ENV_ID,
+    target_id: str = HARD_MAZE_ID,
 ) -> dict[str, float]:
     """DD against the truth on expert transitions: 0 where the target can make them, -inf where not.
 
@@ -231,9 +234,14 @@ def dd_on_infeasible(
 def reward_grid(model: Any, resolution: int = 60) -> dict[str, Any]:
     """g(s) at zero velocity over the maze (reward net in eval mode; walls included)."""
     env = model.env.envs[0].unwrapped
-    maze = env.maze
-    half_w, half_h = maze.map_width / 2 * maze.maze_size_scaling, maze.map_length / 2 * maze.maze_size_scaling
-    xs, ys = np.linspace(-half_w, half_w, resolution), np.linspace(-half_h, half_h, resolution)
+    if model.pair.name == "OdirlPointMaze":
+        from odirl_envs.paper_maze import ARENA_HIGH, ARENA_LOW
+
+        xs = ys = np.linspace(ARENA_LOW, ARENA_HIGH, resolution)
+    else:
+        maze = env.maze
+        half_w, half_h = maze.map_width / 2 * maze.maze_size_scaling, maze.map_length / 2 * maze.maze_size_scaling
+        xs, ys = np.linspace(-half_w, half_w, resolution), np.linspace(-half_h, half_h, resolution)
     gx, gy = np.meshgrid(xs, ys)
     obs = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size), np.zeros(gx.size)], axis=1)
     acts = np.zeros((len(obs), *model.env.action_space.shape))
@@ -241,51 +249,71 @@ def reward_grid(model: Any, resolution: int = 60) -> dict[str, Any]:
     return {"x": xs, "y": ys, "g": g}
 
 
-def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
-    """One panel per method: g(s) heatmap, the target's walls, the source-only gap, trajectories."""
-    import matplotlib
+def _draw_paper_maze_walls(ax: Any) -> tuple[float, float]:
+    """The paper's maze on ``ax``: borders and the source's wall grey, the target's extension red; the goal."""
+    from odirl_envs import paper_maze as pm
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    lo, hi = pm.ARENA_LOW, pm.ARENA_HIGH
+    ax.plot([lo, hi, hi, lo, lo], [lo, lo, hi, hi, lo], color="dimgray", lw=3)
+    ax.plot([lo, pm.WALL_END_X["source"]], [pm.WALL_Y, pm.WALL_Y], color="dimgray", lw=4)
+    ax.plot([pm.WALL_END_X["source"], pm.WALL_END_X["target"]], [pm.WALL_Y, pm.WALL_Y], color="red", lw=4, alpha=0.7)
+    ax.set_xlim(lo - 0.03, hi + 0.03)
+    ax.set_ylim(lo - 0.03, hi + 0.03)
+    return pm.GOAL
+
+
+def _draw_hard_maze_walls(ax: Any) -> tuple[float, float]:
+    """The hard-exploration maze's cells on ``ax``: walls grey, the target-only gap red; the goal."""
     from matplotlib.patches import Rectangle
 
     from odirl_envs.point_maze import SOURCE_MAP, TARGET_MAP
 
-    fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), squeeze=False)
     rows, cols = len(TARGET_MAP), len(TARGET_MAP[0])
+    ax.set_xlim(-cols / 2, cols / 2)
+    ax.set_ylim(-rows / 2, rows / 2)
+    for i in range(rows):
+        for j in range(cols):
+            if TARGET_MAP[i][j] == 1:
+                extra = SOURCE_MAP[i][j] != 1  # wall only in the target: the closed gap
+                ax.add_patch(
+                    Rectangle(
+                        (j - cols / 2, rows / 2 - i - 1),
+                        1,
+                        1,
+                        facecolor="red" if extra else "dimgray",
+                        alpha=0.45 if extra else 0.85,
+                        edgecolor="none",
+                    )
+                )
+    return (-1.5, -1.0)
+
+
+def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
+    """One panel per method: g(s) heatmap, the walls (red: only in the target), the target trajectories."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    env_id = results[0]["env_id"]
+    paper = odirl_envs.pair_of(env_id).name == "OdirlPointMaze"
+    fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), squeeze=False)
     for ax, res in zip(axes[0], results, strict=True):
-        grid = res["reward_grid"]  # None for the PPO oracle: it learns no reward
+        grid = res["reward_grid"]  # None for the PPO oracle and BC: they learn no reward
         if grid is not None:
             extent = (grid["x"][0], grid["x"][-1], grid["y"][0], grid["y"][-1])
             im = ax.imshow(grid["g"], origin="lower", extent=extent, cmap="viridis")
             fig.colorbar(im, ax=ax, fraction=0.046, label="g(s)")
-        else:
-            ax.set_xlim(-cols / 2, cols / 2)
-            ax.set_ylim(-rows / 2, rows / 2)
-        for i in range(rows):
-            for j in range(cols):
-                x0, y0 = j - cols / 2, rows / 2 - i - 1
-                if TARGET_MAP[i][j] == 1:
-                    extra = SOURCE_MAP[i][j] != 1  # wall only in the target: the closed gap
-                    ax.add_patch(
-                        Rectangle(
-                            (x0, y0),
-                            1,
-                            1,
-                            facecolor="red" if extra else "dimgray",
-                            alpha=0.45 if extra else 0.85,
-                            edgecolor="none",
-                        )
-                    )
+        goal = _draw_paper_maze_walls(ax) if paper else _draw_hard_maze_walls(ax)
         for xy in res["xy"]:
             ax.plot(xy[:, 0], xy[:, 1], color="white", lw=0.8, alpha=0.7)
             ax.plot(*xy[-1], "o", color="orange", ms=3)
-        ax.plot(-1.5, -1.0, "*", color="lime", ms=12)
+        ax.plot(*goal, "*", color="lime", ms=12)
         f = res["final"]
         ax.set_title(f"{res['label']}\nreached {f['reached_rate']:.2f}, return {f['return_mean']:.0f}", fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.suptitle(f"{ENV_ID}: learned g(s) (red: the source's gap, closed in the target), target trajectories")
+    fig.suptitle(f"{env_id}: learned g(s) (red: wall only in the target), target trajectories")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -321,23 +349,31 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=20, help="evaluation episodes")
     parser.add_argument("--out", default="runs/demo")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--env", default=ENV_ID, help=f"the maze's target (default the paper's; or {HARD_MAZE_ID})")
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    jobs = [(label, args.seed, args.n_timesteps, args.evals, args.episodes, str(out)) for label in args.methods]
+    jobs = [
+        (label, args.seed, args.n_timesteps, args.evals, args.episodes, str(out), None, False, args.env)
+        for label in args.methods
+    ]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         results = pool.starmap(train_and_evaluate, jobs)
         pool.close()  # let the workers exit before the with-block's terminate(), which could leak
         pool.join()  # their semaphores (a resource_tracker warning after the table)
-    expert = odirl_envs.load_stats("OdirlPointMazeHardExploration")["target"]
+    expert = odirl_envs.load_stats(args.env)["target"]
     print(table(results, expert))
     for r in results:
         if r["dd"]:
             d = r["dd"]
+            gap = (
+                f", in the closed gap {d['dd_gap_mean']:+.2f} ({d['gap_transitions']} transitions)"
+                if "dd_gap_mean" in d
+                else ""
+            )
             print(
-                f"{r['label']}: DD on expert data {d['dd_expert_mean']:+.2f} ± {d['dd_expert_std']:.2f} nats, "
-                f"in the closed gap {d['dd_gap_mean']:+.2f} ({d['gap_transitions']} transitions); "
+                f"{r['label']}: DD on expert data {d['dd_expert_mean']:+.2f} ± {d['dd_expert_std']:.2f} nats{gap}; "
                 f"expert (s, a) with classifier support: {d['expert_support']:.3f}; on the "
                 f"{d['infeasible_share']:.1%} the target forbids (true DD -inf) {d.get('dd_infeasible_mean', 0):+.2f}, "
                 f"elsewhere (true 0) {d.get('dd_feasible_mean', 0):+.2f}, AUC {d.get('dd_infeasible_auc', 0.5):.2f}"

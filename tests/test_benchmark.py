@@ -90,7 +90,18 @@ def test_maze_benchmark_writes_runs_and_resumes(tmp_path):
 
     out, models = tmp_path / "maze", tmp_path / "models"
     argv = ["--seeds", "0", "--methods", "ODIRL (expert_neg)", "-n", "2048", "--evals", "1", "--episodes", "1"]
-    argv += ["--out", str(out), "--models", str(models), "--exact-dd", "--set", "n_steps=128", "ent_coef=0.01"]
+    argv += [
+        "--env",
+        "OdirlPointMazeHardExploration-target-v0",
+        "--out",
+        str(out),
+        "--models",
+        str(models),
+        "--exact-dd",
+        "--set",
+        "n_steps=128",
+        "ent_coef=0.01",
+    ]
     maze_main(argv)
     run = json.loads((out / "ODIRL_(expert_neg)_seed0.json").read_text())
     assert run["exact_dd"] and run["overrides"] == {"n_steps": 128, "ent_coef": 0.01}
@@ -103,6 +114,12 @@ def test_maze_benchmark_writes_runs_and_resumes(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["runs"]) == 1 and summary["provenance"]["commit"]
     assert summary["provenance"]["commit_at_start"] == summary["provenance"]["commit"]  # nothing committed meanwhile
+    assert summary["partial"] is False and run["provenance"]["command"]  # each run carries its own provenance
+    # A summary of what is there, without training: seed 1 was asked for and is missing.
+    maze_main([*argv[:1], "0,1", *argv[2:], "--summary-only"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["partial"] is True and summary["missing"] == ["ODIRL (expert_neg) seed 1"]
+    assert not (out / "ODIRL_(expert_neg)_seed1.json").exists()
 
 
 def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
@@ -121,7 +138,7 @@ def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
         assert r["env_id"] == "OdirlHalfCheetah-target-v0" and r["final"]["target_steps"] == 512
         assert "reached_rate" not in r["final"] and r["dd"] == {}  # no goal, no maze diagnostics
     assert runs["ODIRL (paper)"]["source_steps"] == 512 // 100  # the locomotion ratio, from odirl.yml
-    with pytest.raises(ValueError, match="PointMaze pair only"):
+    with pytest.raises(ValueError, match="OdirlPointMazeHardExploration-target-v0 only"):
         compare_main([*argv, "--exact-dd", "--out", str(tmp_path / "other")])
 
 
@@ -138,3 +155,22 @@ def test_results_table_counts_the_seeds_that_reach_the_goal(tmp_path):
     table = rows(load_runs([str(tmp_path)]))
     assert len(table) == 3
     assert "| 0,1,2 | 2 of 3 |" in table[2] and "1: 0.50 / 0.50 / -10.0" in table[2]
+
+
+def test_game_diagnostics_record_both_terms_of_the_logit(tmp_path):
+    import pytest
+
+    from sb3_odirl.benchmark.game import MAZE_LANDMARKS
+    from sb3_odirl.benchmark.game import main as game_main
+
+    out = tmp_path / "game.json"
+    tiny = ["n_steps=64", "n_envs=2", "batch_size=64", "n_epochs=1", "demo_batch_size=64", "bc_pretrain_samples=0"]
+    game_main(["--seed", "100", "--rounds", "2", "--every", "1", "--out", str(out), "--set", *tiny])
+    result = json.loads(out.read_text())
+    assert [h["round"] for h in result["history"]] == [1, 2] and result["history"][1]["target_steps"] == 256
+    h = result["history"][-1]
+    for name in ("expert", "gen"):
+        assert 0.0 <= h[f"disc_acc_{name}"] <= 1.0 and h[f"neg_log_pi_{name}"] > -10
+    assert set(h["g"]) == set(MAZE_LANDMARKS) and 0.85 < result["demo_states_within_success_radius"] < 1.0
+    with pytest.raises(SystemExit):  # diagnostics are for tuning seeds only
+        game_main(["--seed", "3", "--out", str(out)])

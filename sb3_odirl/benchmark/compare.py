@@ -19,7 +19,7 @@ import time
 
 import yaml
 
-from sb3_odirl.demo import ENV_ID, METHODS, train_and_evaluate
+from sb3_odirl.demo import ENV_ID, HARD_MAZE_ID, METHODS, train_and_evaluate
 from sb3_odirl.demos import provenance
 
 
@@ -59,7 +59,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    default_models = pathlib.Path("runs/maze_models" if args.env == ENV_ID else "runs/models") / out.name
+    default_models = (
+        pathlib.Path("runs/maze_models" if args.env in (ENV_ID, HARD_MAZE_ID) else "runs/models") / out.name
+    )
     models = pathlib.Path(args.models or default_models)  # kept for later checks (dd_expert)
     models.mkdir(parents=True, exist_ok=True)
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
