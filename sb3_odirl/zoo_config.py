@@ -1,15 +1,23 @@
-"""Read rl-zoo-style hyperparameter files from ``zoo_configs/`` (the one home of every hyperparameter)."""
+"""Read rl-zoo-style hyperparameter files from ``zoo_configs/`` (the one home of every hyperparameter).
+
+The files live in the checkout's top-level ``zoo_configs/``; ``sb3_odirl/zoo_configs`` is a
+symbolic link to it, which a build follows, so a wheel carries the files as package data
+(``setup.cfg``). :func:`config_dir` finds them through :mod:`importlib.resources` next to
+whichever ``sb3_odirl`` was imported: an installed wheel's, an editable install's checkout,
+or a checkout on ``sys.path``.
+"""
 
 from __future__ import annotations
 
+import importlib.resources
 import pathlib
 from typing import Any
 
 import torch as th
 import yaml
 
-#: The folder that holds ``<algo>.yml`` files, keyed by env id.
-CONFIG_DIR = pathlib.Path(__file__).resolve().parent.parent / "zoo_configs"
+#: The folder of package data, inside ``sb3_odirl``, that holds the ``<algo>.yml`` files.
+CONFIG_FOLDER = "zoo_configs"
 
 # Keys whose string values rl_zoo3 evaluates as Python expressions (exp_manager.py).
 _EVALUATED_KEYS = ("policy_kwargs", "replay_buffer_kwargs", "classifier_kwargs", "reward_net_kwargs")
@@ -19,9 +27,24 @@ INHERIT_KEY = "inherit"
 RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack")
 
 
+def config_dir() -> pathlib.Path:
+    """The folder that holds the bundled ``<algo>.yml`` files, keyed by env id.
+
+    :raises FileNotFoundError: when the package has no such folder (installed zipped, or
+        a checkout whose ``sb3_odirl/zoo_configs`` link is missing).
+    """
+    folder = importlib.resources.files("sb3_odirl") / CONFIG_FOLDER
+    if not isinstance(folder, pathlib.Path) or not folder.is_dir():
+        raise FileNotFoundError(
+            f"No hyperparameter folder {folder} in the installed sb3_odirl (a checkout needs the "
+            "symlink sb3_odirl/zoo_configs -> ../zoo_configs; a zipped install is not supported)."
+        )
+    return folder
+
+
 def config_path(algo: str) -> pathlib.Path:
-    """Path of the YAML file of ``algo`` (e.g. ``"sac"``)."""
-    return CONFIG_DIR / f"{algo}.yml"
+    """Path of the bundled YAML file of ``algo`` (e.g. ``"sac"``)."""
+    return config_dir() / f"{algo}.yml"
 
 
 def load_hyperparams(
