@@ -8,6 +8,7 @@ the pair's bundled demonstrations, a PPO generator), and gives them SB3's surfac
 
 from __future__ import annotations
 
+import copy
 import io
 import os
 import pathlib
@@ -38,6 +39,16 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from tqdm.auto import tqdm
 
 import odirl_envs
+from sb3_odirl.validation import (
+    TrainingDivergedError,
+    check_batch,
+    check_demonstrations,
+    check_number,
+    diverged_message,
+    first_non_finite,
+    read_model_zip,
+    validate_adversarial_args,
+)
 
 SelfAdversarial = TypeVar("SelfAdversarial", bound="AdversarialAlgorithm")
 MaybeCallback = BaseCallback | Sequence[BaseCallback] | None
@@ -90,27 +101,6 @@ def load_demonstrations(demonstrations: Any, env_id: str | None) -> tuple[Sequen
             raise FileNotFoundError(f"No demonstrations at {path} (expected imitation's format, `serialize.save`).")
         return serialize.load(path), f"path:{path.resolve()}"
     return list(demonstrations), None
-
-
-def check_demonstrations(demos: Sequence[Trajectory], venv: VecEnv, demo_batch_size: int) -> None:
-    """Raise a clear error when demonstrations are empty, too few, or do not fit the env's spaces."""
-    n_transitions = sum(len(t.acts) for t in demos)
-    if n_transitions == 0:
-        raise ValueError("The demonstrations are empty: pass at least one trajectory with at least one transition.")
-    if n_transitions < demo_batch_size:
-        raise ValueError(
-            f"The demonstrations hold {n_transitions} transitions, fewer than demo_batch_size="
-            f"{demo_batch_size}; lower demo_batch_size or pass more demonstrations."
-        )
-    obs_shape, act_shape = venv.observation_space.shape, venv.action_space.shape
-    first = demos[0]
-    if tuple(np.shape(first.obs)[1:]) != tuple(obs_shape):
-        raise ValueError(
-            f"Demonstration observations have shape {np.shape(first.obs)[1:]}, the env's are {obs_shape}. "
-            "Demonstrations must come from an env with the same observation space."
-        )
-    if tuple(np.shape(first.acts)[1:]) != tuple(act_shape):
-        raise ValueError(f"Demonstration actions have shape {np.shape(first.acts)[1:]}, the env's are {act_shape}.")
 
 
 class AdversarialAlgorithm:
@@ -188,15 +178,27 @@ class AdversarialAlgorithm:
         }
         # Everything `load` needs to rebuild the model: ours, and the subclass's own.
         self._init_kwargs = {**base_kwargs, **getattr(self, "_subclass_kwargs", {})}
+        validate_adversarial_args(
+            n_envs=n_envs,
+            demo_batch_size=demo_batch_size,
+            n_disc_updates_per_round=n_disc_updates_per_round,
+            disc_learning_rate=disc_learning_rate,
+            gen_replay_buffer_capacity=gen_replay_buffer_capacity,
+            bc_pretrain_samples=bc_pretrain_samples,
+            bc_kwargs=bc_kwargs,
+            generator_args={**gen_args, **(generator_kwargs or {})},
+            seed=seed,
+            verbose=verbose,
+        )
         self.seed, self.verbose, self.device = seed, verbose, device
         if seed is not None:
             set_random_seed(seed)
         self.env = make_env(env, n_envs, seed)
         self.env_id = env_id_of(self.env)
         self.pair = odirl_envs.pair_of(self.env_id) if self.env_id in odirl_envs.env_ids() else None
+        demos, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id)
+        self.demonstrations = check_demonstrations(demos, self.env, demo_batch_size)
         self._check_extra_args()
-        self.demonstrations, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id)
-        check_demonstrations(self.demonstrations, self.env, demo_batch_size)
         if allow_variable_horizon is None:
             allow_variable_horizon = self.pair is not None and not self.pair.fixed_horizon
             if allow_variable_horizon and verbose:
@@ -237,8 +239,6 @@ class AdversarialAlgorithm:
         )
         if self.vec_normalize is not None:
             self._normalize_generator_side(self.vec_normalize)
-        if bc_pretrain_samples < 0:
-            raise ValueError(f"bc_pretrain_samples must be >= 0, got {bc_pretrain_samples}.")
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
 
@@ -263,7 +263,7 @@ class AdversarialAlgorithm:
         self.trainer._get_log_policy_act_prob = log_prob_on_normalized_obs  # type: ignore[method-assign]
 
     def _check_extra_args(self) -> None:
-        """Validate subclass arguments before anything is built (after the env is)."""
+        """Validate subclass arguments and build their parts (after the env and the demonstrations)."""
 
     def _make_reward_net(self, kwargs: dict[str, Any]) -> RewardNet:
         raise NotImplementedError
@@ -339,12 +339,16 @@ class AdversarialAlgorithm:
         ``model`` is this object: an ``EvalCallback`` evaluates this model's ``predict``
         on the ground truth, a ``CheckpointCallback`` saves the whole model.
 
+        A loss that turns non-finite (generator, discriminator, or ODIRL's classifiers) stops
+        ``learn`` with a :class:`~sb3_odirl.validation.TrainingDivergedError` naming the component
+        and the round; the model is first put back as it was after the last finite round, so
+        ``save`` then saves that.
+
         :param log_interval: accepted for SB3/rl-zoo compatibility; the logger dumps once per round.
         """
         trainer = self.trainer
         per_round = trainer.gen_train_timesteps
-        if total_timesteps < 1:
-            raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}.")
+        check_number("total_timesteps", total_timesteps, low=1, integer=True)
         if self.bc_pretrain_samples and not self.bc_pretrained:
             self.pretrain_generator_by_bc(self.bc_pretrain_samples)
         # As SB3's learn: whole rollouts until at least total_timesteps (a partial round is completed).
@@ -358,12 +362,18 @@ class AdversarialAlgorithm:
         bar = tqdm(total=n_rounds * per_round, desc=self.algo_name, unit="step", disable=not progress_bar)
         try:
             # The loop of imitation's AdversarialTrainer.train, without its unconditional
-            # progress bar, and with SB3 callbacks and an optional progress bar instead.
+            # progress bar, and with SB3 callbacks and an optional progress bar instead;
+            # each component's loss is checked after its step.
             for _ in range(n_rounds):
-                trainer.train_gen(per_round)
+                last_finite = self._training_snapshot()
+                self._checked("generator", trainer.train_gen, last_finite, per_round)
+                self._stop_if_non_finite("generator", self._generator_losses(), last_finite)
+                for component, losses in self._extra_losses().items():
+                    self._stop_if_non_finite(component, losses, last_finite)
                 for _ in range(trainer.n_disc_updates_per_round):
                     with networks.training(trainer.reward_train):
-                        trainer.train_disc()
+                        stats = self._checked("discriminator", trainer.train_disc, last_finite)
+                    self._stop_if_non_finite("discriminator", {"disc_loss": stats["disc_loss"]}, last_finite)
                 trainer.logger.dump(trainer._global_step)
                 bar.update(per_round)
         finally:
@@ -372,6 +382,72 @@ class AdversarialAlgorithm:
             if user is not None:
                 user.on_training_end()
         return self
+
+    # ------------------------------------------------------------------ numerical faults
+
+    def _checked(self, component: str, step: Any, last_finite: dict[str, Any], *args: Any) -> Any:
+        """``step(*args)``, with torch's refusal of non-finite distribution parameters made a divergence."""
+        try:
+            return step(*args)
+        except ValueError as e:
+            # "Expected parameter loc ... to satisfy the constraint Real()": the generator's action
+            # distribution (rollouts) or the discriminator's Bernoulli (its accuracy statistics).
+            if "Expected parameter" not in str(e):
+                raise
+            name = "disc_loss" if component == "discriminator" else "the policy's action distribution"
+            self._stop_if_non_finite(component, {name: float("nan")}, last_finite, cause=e)
+            raise  # not reached: _stop_if_non_finite raised
+
+    def _generator_losses(self) -> dict[str, float]:
+        """This round's mean generator losses from the logger, and NaN if a policy parameter is not finite."""
+        logged = self.trainer.logger.default_logger.name_to_value
+        losses = {
+            k.removeprefix("mean/gen/"): float(v)
+            for k, v in logged.items()
+            if k.startswith("mean/gen/train/") and "loss" in k
+        }
+        with th.no_grad():
+            finite = all(bool(th.isfinite(p).all()) for p in self.generator.policy.parameters())
+        if not finite:
+            losses["policy parameters"] = float("nan")
+        return losses
+
+    def _extra_losses(self) -> dict[str, dict[str, float]]:
+        """A subclass's own components' last losses after a generator round, by component name."""
+        return {}
+
+    def _stop_if_non_finite(
+        self,
+        component: str,
+        losses: dict[str, float],
+        last_finite: dict[str, Any],
+        cause: BaseException | None = None,
+    ) -> None:
+        bad = first_non_finite(losses)
+        if bad is None:
+            return
+        round_, now = last_finite["round"], self.num_timesteps
+        self._restore_training_snapshot(last_finite)
+        message = diverged_message(component, *bad, round_, now, self.num_timesteps)
+        raise TrainingDivergedError(message) from cause
+
+    def _training_snapshot(self) -> dict[str, Any]:
+        """A copy of everything :meth:`save` writes that training changes (not the buffers)."""
+        return copy.deepcopy(
+            {
+                "generator": self.generator.get_parameters(),
+                "num_timesteps": self.generator.num_timesteps,
+                "n_updates": self.generator._n_updates,
+                "round": self.trainer._global_step + 1,  # the round about to run, counted over the model's life
+                **self._state(),
+            }
+        )
+
+    def _restore_training_snapshot(self, snapshot: dict[str, Any]) -> None:
+        """Put back what :meth:`_training_snapshot` copied (the snapshot is used up: it may now alias the model)."""
+        self.generator.set_parameters(snapshot["generator"], exact_match=True, device=self.generator.device)
+        self.generator.num_timesteps, self.generator._n_updates = snapshot["num_timesteps"], snapshot["n_updates"]
+        self._load_state(snapshot)
 
     def pretrain_generator_by_bc(self, n_samples: int) -> None:
         """Behaviour-clone the demonstrations into the generator's policy (imitation's ``bc.BC``).
@@ -426,10 +502,23 @@ class AdversarialAlgorithm:
         For AIRL/ODIRL the unshaped reward is ``g`` (state-only ``g(s)`` with the default
         reward net). Evaluated with the reward net in eval mode, so its input
         normalization does not update.
+
+        :param obs: shape ``(N, *observation_space.shape)``; ``next_obs`` the same.
+        :param actions: shape ``(N, *action_space.shape)``.
+        :param dones: shape ``(N,)``; all False by default.
         """
-        dones = np.zeros(len(obs), dtype=bool) if dones is None else dones
+        obs_space, act_space = self.env.observation_space, self.env.action_space
+        dones = np.zeros(len(np.asarray(obs)), dtype=bool) if dones is None else dones
+        batch = check_batch(
+            (
+                ("obs", obs, obs_space),
+                ("actions", actions, act_space),
+                ("next_obs", next_obs, obs_space),
+                ("dones", dones, None),
+            )
+        )
         net = self.trainer.reward_train if shaped else self.trainer.reward_test
-        return net.predict(np.asarray(obs), np.asarray(actions), np.asarray(next_obs), np.asarray(dones))
+        return net.predict(*batch)
 
     # ------------------------------------------------------------------ persistence
 
@@ -440,6 +529,25 @@ class AdversarialAlgorithm:
     def _load_extra_state(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`_extra_state` returned."""
 
+    def _state(self) -> dict[str, Any]:
+        """The training state beyond the generator, as ``save`` writes it to ``state.pt``."""
+        return {
+            "reward_net": self.reward_net.state_dict(),
+            "disc_opt": self.trainer._disc_opt.state_dict(),
+            "global_step": self.trainer._global_step,
+            "disc_step": self.trainer._disc_step,
+            "extra": self._extra_state(),
+            "bc_pretrained": self.bc_pretrained,
+        }
+
+    def _load_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`_state` returned."""
+        self.reward_net.load_state_dict(state["reward_net"])
+        self.trainer._disc_opt.load_state_dict(state["disc_opt"])
+        self.trainer._global_step, self.trainer._disc_step = state["global_step"], state["disc_step"]
+        self._load_extra_state(state["extra"])
+        self.bc_pretrained = state.get("bc_pretrained", False)
+
     def save(self, path: str | os.PathLike) -> None:
         """Save generator, reward net, subclass state (e.g. classifiers) and hyperparameters to a zip."""
         path = pathlib.Path(path)
@@ -448,17 +556,7 @@ class AdversarialAlgorithm:
         gen = io.BytesIO()
         self.generator.save(gen)
         state = io.BytesIO()
-        th.save(
-            {
-                "reward_net": self.reward_net.state_dict(),
-                "disc_opt": self.trainer._disc_opt.state_dict(),
-                "global_step": self.trainer._global_step,
-                "disc_step": self.trainer._disc_step,
-                "extra": self._extra_state(),
-                "bc_pretrained": self.bc_pretrained,
-            },
-            state,
-        )
+        th.save(self._state(), state)
         meta = {
             "class": type(self).__name__,
             "env_id": self.env_id,
@@ -491,12 +589,10 @@ class AdversarialAlgorithm:
         path = pathlib.Path(path)
         if not path.is_file() and path.with_suffix(".zip").is_file():
             path = path.with_suffix(".zip")
-        with zipfile.ZipFile(path) as z:
-            meta = cloudpickle.loads(z.read("meta.pkl"))
-            if meta["class"] != cls.__name__:
-                raise TypeError(f"{path} holds a {meta['class']} model; load it with {meta['class']}.load.")
-            gen_bytes, state_bytes = z.read("generator.zip"), z.read("state.pt")
-            demos = cloudpickle.loads(z.read("demonstrations.pkl")) if "demonstrations.pkl" in z.namelist() else None
+        members = read_model_zip(path, cls.__name__)
+        meta = cloudpickle.loads(members["meta.pkl"])
+        gen_bytes, state_bytes = members["generator.zip"], members["state.pt"]
+        demos = cloudpickle.loads(members["demonstrations.pkl"]) if "demonstrations.pkl" in members else None
         ref = meta["demonstrations"]
         if demos is None and ref is not None:
             demos = None if ref.startswith("bundled:") else ref.split(":", 1)[1]
@@ -509,12 +605,8 @@ class AdversarialAlgorithm:
         model.generator.set_parameters(io.BytesIO(gen_bytes), device=device)
         gen_data = zipfile.ZipFile(io.BytesIO(gen_bytes))
         state = th.load(io.BytesIO(state_bytes), map_location=model.reward_net.device, weights_only=False)
-        model.reward_net.load_state_dict(state["reward_net"])
-        model.trainer._disc_opt.load_state_dict(state["disc_opt"])
-        model.trainer._global_step, model.trainer._disc_step = state["global_step"], state["disc_step"]
+        model._load_state(state)
         model.generator.num_timesteps = _saved_num_timesteps(gen_data)
-        model._load_extra_state(state["extra"])
-        model.bc_pretrained = state.get("bc_pretrained", False)
         return model
 
 

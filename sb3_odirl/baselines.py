@@ -6,6 +6,7 @@ demonstrations, as the paper's baselines are.
 
 from __future__ import annotations
 
+import pathlib
 import tempfile
 from typing import Any, Literal
 
@@ -19,6 +20,7 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from sb3_odirl.adversarial import AdversarialAlgorithm
 from sb3_odirl.callbacks import PolicyLogitRewardCallback
+from sb3_odirl.validation import check_demonstrations, check_number, check_seed, describe_model_file, validate_bc_args
 
 #: The generator's reward: imitation's ``f``, or the AIRL paper's logit ``f - log pi``.
 POLICY_REWARDS = ("f", "logit")
@@ -160,16 +162,20 @@ class BC:
         from stable_baselines3 import PPO
         from stable_baselines3.common.utils import set_random_seed
 
-        from sb3_odirl.adversarial import check_demonstrations, env_id_of, load_demonstrations, make_env
+        from sb3_odirl.adversarial import env_id_of, load_demonstrations, make_env
 
-        if batch_size < 1:
-            raise ValueError(f"batch_size must be >= 1, got {batch_size}.")
+        validate_bc_args(
+            dict(batch_size=batch_size, learning_rate=learning_rate, ent_weight=ent_weight, l2_weight=l2_weight)
+        )
+        check_number("n_envs", n_envs, low=1, integer=True)
+        check_seed(seed)
+        check_number("verbose", verbose, low=0, integer=True)
         if seed is not None:
             set_random_seed(seed)
         self.env = make_env(env, n_envs, seed)
         self.env_id = env_id_of(self.env)
-        self.demonstrations, _ = load_demonstrations(demonstrations, self.env_id)
-        check_demonstrations(self.demonstrations, self.env, batch_size)
+        demos, _ = load_demonstrations(demonstrations, self.env_id)
+        self.demonstrations = check_demonstrations(demos, self.env, batch_size, batch_name="batch_size")
         self.batch_size, self.verbose = batch_size, verbose
         # PPO only holds the policy (its architecture, save/load and predict); it never trains.
         self.holder = PPO(policy, self.env, policy_kwargs=policy_kwargs, seed=seed, device=device, verbose=0)
@@ -216,8 +222,7 @@ class BC:
         """
         if callback is not None:
             raise ValueError("BC takes no env steps, so SB3 callbacks would never be called; pass callback=None.")
-        if total_timesteps < 1:
-            raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}.")
+        check_number("total_timesteps", total_timesteps, low=1, integer=True)
         from sb3_odirl.adversarial import train_bc
 
         self.samples_seen += train_bc(self.trainer, total_timesteps, self.batch_size) * self.batch_size
@@ -235,7 +240,21 @@ class BC:
 
     @classmethod
     def load(cls, path: Any, device: Any = "auto") -> Any:
-        """The saved policy, as an SB3 PPO model (``predict`` works; it was never trained by PPO)."""
+        """The saved policy, as an SB3 PPO model (``predict`` works; it was never trained by PPO).
+
+        A file that is not an SB3 PPO model (e.g. an ODIRL model) is refused, saying what it is.
+        """
         from stable_baselines3 import PPO
 
+        path = pathlib.Path(path)
+        if not path.is_file() and path.with_suffix(".zip").is_file():
+            path = path.with_suffix(".zip")
+        kind, what = describe_model_file(path)
+        expected = "expected a policy saved by sb3_odirl.BC.save (an SB3 PPO zip)"
+        if kind == "sb3_odirl":
+            raise TypeError(f"{path} holds a {what} model, not a BC policy; load it with sb3_odirl.{what}.load.")
+        if kind == "other":
+            raise ValueError(f"{path} is {what}; {expected}.")
+        if "PPO" not in what:
+            raise TypeError(f"{path} is {what}, not a BC policy; {expected}.")
         return PPO.load(path, device=device)

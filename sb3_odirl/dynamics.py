@@ -30,6 +30,8 @@ from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_device
 
+from sb3_odirl.validation import check_batch, validate_dynamics_args
+
 SOURCE, TARGET = 0, 1  # class indices of the classifiers' two logits
 _CHUNK = 256  # classifier updates whose minibatches are gathered at once
 
@@ -183,10 +185,7 @@ class DynamicsDifference:
         for name, space in (("observation_space", observation_space), ("action_space", action_space)):
             if not isinstance(space, (spaces.Box, spaces.Discrete)):
                 raise TypeError(f"DynamicsDifference supports Box and Discrete spaces; {name} is {space}.")
-        if input_noise < 0 or dd_noise < 0:
-            raise ValueError(f"Noise stds must be >= 0, got input_noise={input_noise}, dd_noise={dd_noise}.")
-        if batch_size < 1 or learning_rate <= 0:
-            raise ValueError(f"Need batch_size >= 1 and learning_rate > 0, got {batch_size} and {learning_rate}.")
+        validate_dynamics_args(hidden_sizes, learning_rate, input_noise, batch_size, buffer_size, dd_noise, seed)
         self.observation_space, self.action_space = observation_space, action_space
         self.hidden_sizes = tuple(int(h) for h in hidden_sizes)
         self.learning_rate, self.input_noise, self.dd_noise = learning_rate, input_noise, dd_noise
@@ -222,24 +221,11 @@ class DynamicsDifference:
         return self.target_buffer.size()
 
     def _check(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> tuple[np.ndarray, ...]:
-        obs, actions, next_obs = np.asarray(obs), np.asarray(actions), np.asarray(next_obs)
-        checks = (
-            ("obs", obs, self.observation_space),
-            ("next_obs", next_obs, self.observation_space),
-            ("actions", actions, self.action_space),
+        """The three arrays, each ``(N, *space.shape)`` with one N, as NumPy arrays (else a clear error)."""
+        obs_space, act_space = self.observation_space, self.action_space
+        return check_batch(
+            (("obs", obs, obs_space), ("actions", actions, act_space), ("next_obs", next_obs, obs_space))
         )
-        for name, arr, space in checks:
-            if arr.ndim != len(space.shape) + 1 or tuple(arr.shape[1:]) != tuple(space.shape):
-                expected = ", ".join(["N", *map(str, space.shape)])
-                raise ValueError(
-                    f"{name} must have shape ({expected}) for {space}; got {arr.shape}. "
-                    "Stack the transitions along the first axis."
-                )
-        if not len(obs) == len(actions) == len(next_obs):
-            raise ValueError(
-                f"obs, actions and next_obs differ in length: {len(obs)}, {len(actions)}, {len(next_obs)}."
-            )
-        return obs, actions, next_obs
 
     def add_source(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
         """Add N source transitions; arrays of shape (N, *space.shape)."""

@@ -39,10 +39,11 @@ from imitation.data import rollout, types
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_odirl.adversarial import make_env
+from sb3_odirl.adversarial import env_id_of, make_env
 from sb3_odirl.baselines import AIRL as AIRLFacade
 from sb3_odirl.callbacks import SourceRolloutCallback, TargetTransitionsCallback
 from sb3_odirl.dynamics import DynamicsDifference
+from sb3_odirl.validation import check_number, validate_odirl_args, warn_if_degenerate
 
 Correction = Literal["paper", "consistent", "expert_neg"]
 CORRECTIONS: tuple[str, ...] = ("paper", "consistent", "expert_neg")
@@ -134,7 +135,17 @@ class ODIRLTrainer(AIRL):
         seed: int | None = None,
         **kwargs: Any,
     ) -> None:
-        validate_odirl_args(alpha, correction, dd_clip, source_ratio, source_budget, classifier_updates_per_round)
+        validate_odirl_args(
+            alpha,
+            correction,
+            dd_clip,
+            source_ratio,
+            source_budget,
+            classifier_updates_per_round,
+            dd_warmup_source,
+            dd_warmup_updates,
+        )
+        check_number("dd_log_samples", dd_log_samples, low=1, integer=True)
         super().__init__(
             demonstrations=demonstrations,
             demo_batch_size=demo_batch_size,
@@ -300,31 +311,6 @@ class ODIRLTrainer(AIRL):
         return logits
 
 
-def validate_odirl_args(
-    alpha: float,
-    correction: str,
-    dd_clip: float,
-    source_ratio: float,
-    source_budget: int | None,
-    classifier_updates_per_round: int,
-) -> None:
-    """Raise a clear error for an ODIRL setting out of its range."""
-    if not alpha >= 0:
-        raise ValueError(f"alpha must be >= 0 (0 is plain AIRL), got {alpha}.")
-    if correction not in CORRECTIONS:
-        raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}.")
-    if not dd_clip > 0:
-        raise ValueError(f"dd_clip must be > 0, got {dd_clip}.")
-    if not source_ratio >= 1:
-        raise ValueError(
-            f"source_ratio must be >= 1 (target steps per source step; the paper: 30 or 100), got {source_ratio}."
-        )
-    if source_budget is not None and source_budget < 0:
-        raise ValueError(f"source_budget must be None or >= 0, got {source_budget}.")
-    if classifier_updates_per_round < 0:
-        raise ValueError(f"classifier_updates_per_round must be >= 0, got {classifier_updates_per_round}.")
-
-
 class ODIRL(AIRLFacade):
     """ODIRL, SB3-style: ``ODIRL("MlpPolicy", "OdirlPointMaze-target-v1").learn(200_000)``.
 
@@ -374,7 +360,16 @@ class ODIRL(AIRLFacade):
         if correction not in CORRECTIONS:
             raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}.")
         alpha = DEFAULT_ALPHA[correction] if alpha is None else alpha
-        validate_odirl_args(alpha, correction, dd_clip, source_ratio or 1, source_budget, classifier_updates_per_round)
+        validate_odirl_args(
+            alpha,
+            correction,
+            dd_clip,
+            1 if source_ratio is None else source_ratio,
+            source_budget,
+            classifier_updates_per_round,
+            dd_warmup_source,
+            dd_warmup_updates,
+        )
         self.odirl_kwargs = dict(
             alpha=alpha,
             correction=correction,
@@ -401,6 +396,15 @@ class ODIRL(AIRLFacade):
                 raise ValueError(f"{self.env_id or 'This env'} is not a registered pair's target; pass `source_env=`.")
             source = self.pair.source_id
         self.source_env = make_env(source, 1, None if self.seed is None else self.seed + 1)
+        warn_if_degenerate(
+            source_id=env_id_of(self.source_env),
+            target_id=self.env_id,
+            alpha=self.odirl_kwargs["alpha"],
+            correction=self.odirl_kwargs["correction"],
+            source_budget=self.odirl_kwargs["source_budget"],
+            dd_warmup_source=self.odirl_kwargs["dd_warmup_source"],
+            classifier_updates_per_round=self.odirl_kwargs["classifier_updates_per_round"],
+        )
         for space in ("observation_space", "action_space"):
             s, t = getattr(self.source_env, space), getattr(self.env, space)
             if s != t:
@@ -429,6 +433,11 @@ class ODIRL(AIRLFacade):
     def source_steps(self) -> int:
         """Source env steps taken so far."""
         return self.trainer.source_callback.n_source_steps
+
+    def _extra_losses(self) -> dict[str, dict[str, float]]:
+        """The domain classifiers' last losses (the round's last update), checked after each generator round."""
+        stats = self.dynamics.last_stats
+        return {"classifier": {k: v for k, v in stats.items() if k.endswith("_loss")}}
 
     def _extra_state(self) -> dict[str, Any]:
         cb = self.trainer.source_callback
