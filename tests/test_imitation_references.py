@@ -5,26 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
+from test_odirl import TINY as ODIRL_TINY
+from test_odirl import TINY_DD
 
 import odirl_envs
 from sb3_odirl import AIRL, BC, GAIL, ODIRL
 from sb3_odirl.demo import METHODS, train_and_evaluate
 
 TARGET, SOURCE = "OdirlPointMaze-target-v1", "OdirlPointMaze-source-v1"
-TINY = dict(
-    n_steps=128,
-    batch_size=64,
-    n_epochs=2,
-    demo_batch_size=64,
-    n_disc_updates_per_round=2,
-    policy_kwargs=dict(net_arch=[16, 16]),
-)
-TINY_DD = dict(
-    classifier_updates_per_round=5,
-    dd_warmup_source=1,
-    dd_warmup_updates=1,
-    classifier_kwargs=dict(hidden_sizes=(16, 16), batch_size=32),
-)
+#: test_odirl's tiny generator and discriminator, with 128-step rounds.
+TINY = {**ODIRL_TINY, "n_steps": 128, "demo_batch_size": 64}
 
 
 @pytest.fixture(scope="module")
