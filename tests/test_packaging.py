@@ -53,11 +53,16 @@ def _dependency_paths() -> list[str]:
     Its site-packages and whatever its ``.pth`` files added (a venv layered on another), but
     not the editable install, which is an import hook rather than a path.
     """
-    stdlib = [pathlib.Path(sysconfig.get_path(k)).resolve() for k in ("stdlib", "platstdlib")]
+    # The base interpreter's own folders: the fresh venv, made from the same base, has them.
+    # (Not sysconfig's "platstdlib": inside a venv that is the venv's lib/, above its site-packages.)
+    in_venv = sys.base_prefix != sys.prefix
+    stdlib = [pathlib.Path(sys.base_prefix if in_venv else sysconfig.get_path("stdlib")).resolve()]
+    venv = pathlib.Path(sys.prefix).resolve()  # the Makefile's .venv lies inside the checkout
     paths = []
     for entry in sys.path:
         path = pathlib.Path(entry or ".").resolve()
-        if path.is_dir() and not any(path.is_relative_to(p) for p in (ROOT, *stdlib)):
+        in_checkout = path.is_relative_to(ROOT) and not path.is_relative_to(venv)
+        if path.is_dir() and not in_checkout and not any(path.is_relative_to(p) for p in stdlib):
             paths.append(str(path))
     return list(dict.fromkeys(paths))
 
@@ -147,7 +152,15 @@ def test_installed_wheel_makes_envs_loads_demonstrations_and_trains_outside_the_
     out = json.loads(_run([installed.python, "-c", script], tmp_path).stdout.strip().splitlines()[-1])
     prefix = str(installed.prefix.resolve())
     assert all(str(pathlib.Path(f).resolve()).startswith(prefix) for f in out["files"]), out["files"]
-    assert not any(str(ROOT) in p for p in out["sys_path"]), "the checkout is on sys.path"
+    venv = (
+        pathlib.Path(sys.prefix).resolve()
+    )  # the project venv may lie inside the checkout; "" is the cwd, outside it  ("" is the subprocess cwd, outside it)
+    in_checkout = [
+        p
+        for p in out["sys_path"]
+        if p and pathlib.Path(p).resolve().is_relative_to(ROOT) and not pathlib.Path(p).resolve().is_relative_to(venv)
+    ]
+    assert not in_checkout, f"the checkout is on sys.path: {in_checkout}"
     assert out["demos"] == out["stats"] and out["demos"][0] > 0
     assert out["maze_target_demos"] > 0
 
