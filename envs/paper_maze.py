@@ -201,6 +201,16 @@ def replay_transitions(env: gym.Env, obs: np.ndarray, actions: np.ndarray) -> np
     return out
 
 
+def infeasible_transitions(
+    env: gym.Env, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, tol: float = 1e-6
+) -> np.ndarray:
+    """Which recorded transitions ``env`` cannot make: its replay misses ``s'`` by more than ``tol``.
+
+    See :func:`replay_transitions`; returns a bool array of shape (N,).
+    """
+    return np.abs(replay_transitions(env, obs, actions) - np.asarray(next_obs)).max(axis=1) > tol
+
+
 class RouteController:
     """A scripted expert: down past the wall at ``opening_x``, then to the goal.
 

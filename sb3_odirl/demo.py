@@ -216,7 +216,7 @@ def dd_on_infeasible(
     module = replays[odirl_envs.pair_of(target_id).name]
     target_env = gym.make(target_id)
     target_env.reset(seed=0)
-    infeasible = np.abs(module.replay_transitions(target_env, obs, acts) - np.asarray(next_obs)).max(axis=1) > tol
+    infeasible = module.infeasible_transitions(target_env, obs, acts, next_obs, tol)
     target_env.close()
     result = {"infeasible_share": float(infeasible.mean())}
     if infeasible.any() and not infeasible.all():

@@ -261,7 +261,7 @@ def bundle_scripted_maze(
     """
     import gymnasium as gym
 
-    from odirl_envs.paper_maze import DETOUR_ROUTE_X, SOURCE_ROUTE_X, RouteController, replay_transitions
+    from odirl_envs.paper_maze import DETOUR_ROUTE_X, SOURCE_ROUTE_X, RouteController, infeasible_transitions
 
     started = time.time()
     pair = odirl_envs.PAIRS["OdirlPointMaze"]
@@ -289,7 +289,7 @@ def bundle_scripted_maze(
     next_obs = np.concatenate([t.obs[1:] for t in demos["source"].trajectories])
     env = gym.make(pair.target_id)
     env.reset(seed=seed)
-    forbidden = np.abs(replay_transitions(env, obs, acts) - next_obs).max(axis=1) > 1e-6
+    forbidden = infeasible_transitions(env, obs, acts, next_obs)
     env.close()
 
     for name, domain in ((DEMONSTRATIONS_DIR, "source"), (TARGET_DEMONSTRATIONS_DIR, "target")):

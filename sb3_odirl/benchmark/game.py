@@ -30,6 +30,7 @@ import numpy as np
 import torch as th
 import yaml
 
+from sb3_odirl.demo import expert_transitions
 from sb3_odirl.demos import provenance
 
 #: Landmarks of the paper's maze where the learned g(s) is read (position, zero velocity).
@@ -41,13 +42,6 @@ MAZE_LANDMARKS = {
     "below_wall": (0.3, 0.15),
     "goal": (0.0, 0.0),
 }
-
-
-def _transitions(trajectories: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    obs = np.concatenate([t.obs[:-1] for t in trajectories])
-    acts = np.concatenate([t.acts for t in trajectories])
-    next_obs = np.concatenate([t.obs[1:] for t in trajectories])
-    return obs, acts, next_obs
 
 
 def round_stats(model: Any, expert: tuple[np.ndarray, ...], rng: np.random.Generator, n: int = 2048) -> dict:
@@ -110,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     demos = odirl_envs.load_demonstrations(args.env, args.demonstrations)
     cls = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[args.algo]
     model = cls(policy, args.env, demonstrations=demos, seed=args.seed, **kwargs)
-    expert = _transitions(demos)
+    expert = expert_transitions(demos)
     rng = np.random.default_rng(args.seed)
     maze = odirl_envs.pair_of(args.env).name == "OdirlPointMaze"
     history = []
