@@ -34,6 +34,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.utils import get_latest_run_id, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from tqdm.auto import tqdm
@@ -571,6 +572,34 @@ class AdversarialAlgorithm:
             if self._demonstrations_ref is None:  # in-memory demonstrations: keep them with the model
                 z.writestr("demonstrations.pkl", cloudpickle.dumps(list(self.demonstrations)))
         os.replace(tmp, path)
+
+    def _replay_buffers(self) -> dict[str, Any]:
+        """The buffers :meth:`save_replay_buffer` writes, by name (subclasses add theirs)."""
+        return {"generator_samples": self.trainer._gen_replay_buffer}
+
+    def _load_replay_buffers(self, buffers: dict[str, Any]) -> None:
+        """Put back what :meth:`_replay_buffers` returned."""
+        self.trainer._gen_replay_buffer = buffers["generator_samples"]
+
+    def save_replay_buffer(self, path: str | os.PathLike | io.BufferedIOBase) -> None:
+        """Save the replay buffers to a pickle, as SB3's off-policy ``save_replay_buffer`` does.
+
+        ``save`` leaves them out (a model for use needs none): the generator samples the
+        discriminator draws from and, for ODIRL, the classifiers' ``B_source`` and
+        ``B_target``. Saving both lets a killed run continue as it was, not with empty buffers.
+        """
+        save_to_pkl(path, {"class": type(self).__name__, **self._replay_buffers()}, self.verbose)
+
+    def load_replay_buffer(self, path: str | os.PathLike | io.BufferedIOBase) -> None:
+        """Load buffers saved by :meth:`save_replay_buffer` of a model of this class into this model."""
+        buffers = load_from_pkl(path, self.verbose)
+        if not isinstance(buffers, dict) or "class" not in buffers:
+            raise ValueError(f"{path} is not a file written by save_replay_buffer of this package.")
+        if buffers["class"] != type(self).__name__:
+            raise TypeError(
+                f"{path} holds the replay buffers of a {buffers['class']} model, not a {type(self).__name__}."
+            )
+        self._load_replay_buffers(buffers)
 
     @classmethod
     def load(

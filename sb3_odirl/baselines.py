@@ -11,6 +11,7 @@ import tempfile
 from typing import Any, Literal
 
 import numpy as np
+import torch as th
 from imitation.algorithms.adversarial import airl as imitation_airl
 from imitation.algorithms.adversarial import gail as imitation_gail
 from imitation.rewards.reward_nets import BasicRewardNet, BasicShapedRewardNet, RewardNet
@@ -237,6 +238,24 @@ class BC:
     def save(self, path: Any) -> None:
         """Save the policy as an SB3 PPO zip (``PPO.load`` or :meth:`load` reads it)."""
         self.holder.save(path)
+
+    def save_training_state(self, path: Any) -> None:
+        """Save what continuing the training needs beyond ``save``: the policy, BC's optimizer, the samples seen."""
+        th.save(
+            {
+                "policy": self.policy.state_dict(),
+                "optimizer": self.trainer.optimizer.state_dict(),
+                "samples_seen": self.samples_seen,
+            },
+            path,
+        )
+
+    def load_training_state(self, path: Any) -> None:
+        """Restore, into this identically configured BC, what :meth:`save_training_state` wrote."""
+        state = th.load(path, map_location=self.policy.device, weights_only=True)
+        self.policy.load_state_dict(state["policy"])
+        self.trainer.optimizer.load_state_dict(state["optimizer"])
+        self.samples_seen = int(state["samples_seen"])
 
     @classmethod
     def load(cls, path: Any, device: Any = "auto") -> Any:

@@ -58,12 +58,18 @@ def train_and_evaluate(
     overrides: dict[str, Any] | None = None,
     exact_dd: bool = False,
     env_id: str = ENV_ID,
+    checkpoint_dir: str | None = None,
 ) -> dict[str, Any]:
     """Train one method in ``env_id`` (a target); evaluate it there ``n_evals`` times during training.
 
     Runs in a worker. On the maze it also records the learned g(s) over the maze and
     the DD diagnostics; with ``exact_dd`` (a diagnostic, not a method: it needs both
     domains' simulators), ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
+
+    With ``checkpoint_dir``, the run is checkpointed there at every evaluation point
+    (:func:`checkpoint_for`) and, if a checkpoint of the same run and settings is there,
+    resumed from it: the evaluations made before are kept as they were, and ``resumed``
+    lists the target steps (and demonstration samples for BC) each resume started from.
     """
     import torch as th
     from stable_baselines3 import PPO
@@ -85,6 +91,7 @@ def train_and_evaluate(
     if kwargs.get("alpha", 0) is None:
         kwargs.pop("alpha")
     budget = n_timesteps or budget
+    settings = {"algo": algo, "kwargs": json.loads(json.dumps(kwargs, sort_keys=True, default=repr)), "budget": budget}
     if kwargs.get("demonstrations") in ("source", "target"):  # which of the pair's bundled sets
         kwargs["demonstrations"] = odirl_envs.load_demonstrations(env_id, kwargs["demonstrations"])
     started = time.time()
@@ -98,19 +105,38 @@ def train_and_evaluate(
     else:
         model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[algo](policy, env_id, seed=seed, **kwargs)
         per_round = model.trainer.gen_train_timesteps
-    if exact_dd and isinstance(model, ODIRL):
-        model.dynamics.dd = ExactMazeDD()  # type: ignore[method-assign]
     rounds = budget // per_round
     points = sorted({max(1, round(rounds * (i + 1) / n_evals)) for i in range(n_evals)})
-    history, done = [], 0
+    history: list[dict[str, Any]] = []
+    done, train_s_before, resumed = 0, 0.0, []
+    ckpt = None
+    if checkpoint_dir is not None:
+        settings.update(points=points, n_episodes=n_episodes, exact_dd=exact_dd)
+        ckpt = checkpoint_for(checkpoint_dir, label, seed, env_id, settings)
+        progress = ckpt.load()
+        if progress is not None:
+            model = ckpt.restore(model, progress)
+            history, done, train_s_before = progress["history"], progress["points_done"], progress["train_s"]
+            step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
+            resumed = [*progress["resumed"], {"from_target_steps": model.num_timesteps, **step}]
+    if exact_dd and isinstance(model, ODIRL):
+        model.dynamics.dd = ExactMazeDD()  # type: ignore[method-assign]
+    result = None
     for point in points:
+        if point <= done:  # evaluated before the run was interrupted
+            continue
         # SB3's PPO restarts its step counter on each learn() unless told not to; our facades continue.
         model.learn((point - done) * per_round, **({"reset_num_timesteps": False} if algo == "ppo" else {}))
         done = point
         result = evaluate(model, env_id, n_episodes)
         step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
         history.append({"target_steps": model.num_timesteps, **step, **result.summary()})
-    train_s = time.time() - started
+        if ckpt is not None:
+            progress = {"history": history, "points_done": done, "resumed": resumed}
+            ckpt.save(model, {**progress, "train_s": train_s_before + time.time() - started})
+    if result is None:  # every point was done before the interruption: the trajectories of the last one
+        result = evaluate(model, env_id, n_episodes)
+    train_s = train_s_before + time.time() - started
     diagnostics = dd_diagnostics(model) if maze and isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")
     model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
@@ -125,7 +151,18 @@ def train_and_evaluate(
         "source_steps": getattr(model, "source_steps", 0),
         "wall_s": round(train_s, 1),
         "dd": diagnostics,
+        "resumed": resumed,
     }
+
+
+def checkpoint_for(
+    checkpoint_dir: str | os.PathLike, label: str, seed: int, env_id: str, settings: dict[str, Any]
+) -> Any:
+    """The :class:`~sb3_odirl.benchmark.checkpoint.RunCheckpoint` of one run (method, seed, env)."""
+    from sb3_odirl.benchmark.checkpoint import RunCheckpoint
+
+    name = f"{env_id}_{label}_seed{seed}".replace(" ", "_").replace("(", "").replace(")", "")
+    return RunCheckpoint(pathlib.Path(checkpoint_dir) / name, settings)
 
 
 #: The source's gap cell (row, col), closed in the target: expert transitions there are infeasible in the target.

@@ -316,7 +316,7 @@ class DynamicsDifference:
     # ------------------------------------------------------------------ persistence
 
     def state_dict(self) -> dict[str, Any]:
-        """Classifier and optimizer state and the update count (buffers are not included)."""
+        """Classifier and optimizer state and the update count (the buffers: :meth:`buffers_state`)."""
         return {
             "classifiers": self.classifiers.state_dict(),
             "optimizer": self.optimizer.state_dict(),
@@ -329,8 +329,36 @@ class DynamicsDifference:
         self.optimizer.load_state_dict(state["optimizer"])
         self.n_updates = int(state["n_updates"])
 
+    def buffers_state(self) -> dict[str, Any]:
+        """The transitions of ``B_source`` and ``B_target``, oldest first, and their samplers' RNG states.
+
+        Only the filled part of each buffer (SB3's buffers preallocate their capacity), so
+        a checkpoint of a run with a few thousand transitions stays small.
+        """
+
+        def held(buffer: SeededReplayBuffer) -> dict[str, Any]:
+            order = np.arange(buffer.size())
+            if buffer.full:  # a full ring buffer's oldest row is at pos
+                order = (buffer.pos + order) % buffer.buffer_size
+            return {
+                "obs": buffer.observations[order, 0].copy(),
+                "actions": buffer.actions[order, 0].copy(),
+                "next_obs": buffer.next_observations[order, 0].copy(),
+                "rng": buffer.rng.bit_generator.state,
+            }
+
+        return {"source": held(self.source_buffer), "target": held(self.target_buffer)}
+
+    def load_buffers_state(self, state: dict[str, Any]) -> None:
+        """Replace both buffers' contents with what :meth:`buffers_state` returned."""
+        for domain, buffer in (("source", self.source_buffer), ("target", self.target_buffer)):
+            held = state[domain]
+            buffer.pos, buffer.full = 0, False
+            buffer.add_batch(held["obs"], held["actions"], held["next_obs"])  # as stored: already checked
+            buffer.rng.bit_generator.state = held["rng"]
+
     def save(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
-        """Save the classifiers (not the buffers) with ``torch.save``."""
+        """Save the classifiers (not the buffers: :meth:`buffers_state`) with ``torch.save``."""
         th.save(self.state_dict(), path)
 
     def load(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:

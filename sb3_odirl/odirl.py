@@ -448,6 +448,13 @@ class ODIRL(AIRLFacade):
             "target_steps": self.trainer.target_callback.n_target_steps,
         }
 
+    def _replay_buffers(self) -> dict[str, Any]:
+        return {**super()._replay_buffers(), "dynamics": self.dynamics.buffers_state()}
+
+    def _load_replay_buffers(self, buffers: dict[str, Any]) -> None:
+        super()._load_replay_buffers(buffers)
+        self.dynamics.load_buffers_state(buffers["dynamics"])
+
     def _load_extra_state(self, state: dict[str, Any]) -> None:
         self.dynamics.load_state_dict(state["dynamics"])
         cb = self.trainer.source_callback

@@ -2,8 +2,9 @@
 
 ``python -m sb3_odirl.benchmark.compare --env OdirlAnt-target-v0 --seeds 0,1,2 --methods AIRL
 "ODIRL (paper)" --out benchmarks/ant`` trains each method of :data:`sb3_odirl.demo.METHODS`
-on each seed with the YAML settings (one process, resumable: finished runs are skipped)
-and evaluates it on the target's ground truth during training; it writes one JSON per run
+on each seed with the YAML settings (one process, resumable: finished runs are skipped, and
+a run killed half-way continues from its checkpoint at its last evaluation point) and
+evaluates it on the target's ground truth during training; it writes one JSON per run
 plus ``summary.json`` with every run's evaluations and the provenance. The trained models
 go to ``runs/maze_models/<out folder name>/`` or ``--models`` (for
 :mod:`sb3_odirl.benchmark.dd_expert`). ``python -m sb3_odirl.benchmark.maze`` is the same
@@ -14,12 +15,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import time
 
 import yaml
 
-from sb3_odirl.demo import ENV_ID, HARD_MAZE_ID, METHODS, train_and_evaluate
+from sb3_odirl.demo import ENV_ID, HARD_MAZE_ID, METHODS, checkpoint_for, train_and_evaluate
 from sb3_odirl.demos import provenance
 
 
@@ -64,6 +66,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     )
     models = pathlib.Path(args.models or default_models)  # kept for later checks (dd_expert)
     models.mkdir(parents=True, exist_ok=True)
+    checkpoints = models / "checkpoints"  # one folder per unfinished run, deleted once its results are written
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     started = time.time()
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -86,14 +89,33 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
                 overrides,
                 args.exact_dd,
                 args.env,
+                str(checkpoints),
             )
             r["overrides"], r["exact_dd"] = overrides, args.exact_dd
             r["provenance"] = provenance(run_started)  # each run its own: several processes may share a folder
-            path.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
+            if r["resumed"]:  # this process's share of the run; the whole run's training time is wall_s
+                r["provenance"]["note"] = (
+                    f"resumed from a checkpoint at target steps {r['resumed'][-1]['from_target_steps']}"
+                )
+            tmp = path.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps({k: v for k, v in r.items() if k not in ("xy", "reward_grid")}, indent=1))
+            os.replace(tmp, path)  # a run's file is complete or absent
+            checkpoint_for(checkpoints, label, seed, args.env, {}).clear()
             print(label, seed, r["final"], flush=True)
             missing.remove(f"{label} seed {seed}")
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
-    summary = {"partial": bool(missing), "missing": missing, "runs": runs, "provenance": provenance(started)}
+    resumed = {
+        f"{r['label']} seed {r['seed']}": [step["from_target_steps"] for step in r["resumed"]]
+        for r in runs
+        if r.get("resumed")
+    }
+    summary = {
+        "partial": bool(missing),
+        "missing": missing,
+        "resumed": resumed,  # run: the target steps each resume started from
+        "runs": runs,
+        "provenance": provenance(started),
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
 
 

@@ -1,0 +1,149 @@
+"""A benchmark run killed half-way resumes from its last evaluation point, with its state as it was."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+
+from sb3_odirl import BC, ODIRL
+from sb3_odirl.benchmark.checkpoint import CheckpointMismatchError, RunCheckpoint
+
+PAPER_MAZE = "OdirlPointMaze-target-v1"
+#: Tiny settings for the paper maze's YAML entries (8 envs: a round is 8 x 32 = 256 target steps).
+TINY_SET = [
+    "n_steps=32",
+    "batch_size=64",
+    "n_epochs=1",
+    "demo_batch_size=64",
+    "n_disc_updates_per_round=1",
+    "bc_pretrain_samples=0",
+    "classifier_updates_per_round=2",
+    "dd_warmup_source=1",
+    "dd_warmup_updates=1",
+    "classifier_kwargs={hidden_sizes: [16, 16], batch_size: 16}",
+    "policy_kwargs={net_arch: [16, 16]}",
+]
+
+
+def test_a_killed_run_resumes_from_its_last_evaluation_and_keeps_it(tmp_path):
+    out, models = tmp_path / "bench", tmp_path / "models"
+    argv = ["--env", PAPER_MAZE, "--seeds", "0", "--methods", "ODIRL (paper)", "-n", str(3 * 256)]
+    argv += ["--evals", "3", "--episodes", "1", "--out", str(out), "--models", str(models), "--set", *TINY_SET]
+    # The first run is SIGKILLed right after its first checkpoint is complete, as a kill at that
+    # moment would (the process gets no chance to clean up).
+    script = textwrap.dedent(
+        f"""
+        import os, signal
+        from sb3_odirl.benchmark import checkpoint, compare
+        save = checkpoint.RunCheckpoint.save
+        def save_then_die(self, *args, **kwargs):
+            save(self, *args, **kwargs)
+            os.kill(os.getpid(), signal.SIGKILL)
+        checkpoint.RunCheckpoint.save = save_then_die
+        compare.main({argv!r})
+        """
+    )
+    killed = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    assert not (out / "ODIRL_(paper)_seed0.json").exists()  # no results of a run that did not finish
+    (folder,) = (models / "checkpoints").iterdir()
+    before = json.loads((folder / "progress.json").read_text())
+    assert before["points_done"] == 1 and len(before["history"]) == 1
+    first = before["history"][0]
+    assert first["target_steps"] == 256
+
+    from sb3_odirl.benchmark.compare import main as compare_main
+
+    compare_main(argv)  # the same command again: resumes the killed run
+    run = json.loads((out / "ODIRL_(paper)_seed0.json").read_text())
+    assert [h["target_steps"] for h in run["history"]] == [256, 512, 768]
+    assert run["history"][0] == first  # the evaluation before the kill, as it was
+    assert run["resumed"] == [{"from_target_steps": 256}]
+    assert run["source_steps"] == 768 // 30  # the source accounting went on from the checkpoint
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["resumed"] == {"ODIRL (paper) seed 0": [256]} and summary["partial"] is False
+    assert "resumed from a checkpoint at target steps 256" in run["provenance"]["note"]
+    assert not folder.exists()  # the checkpoint goes once the results are written
+    assert (models / "ODIRL_paper_seed0.zip").is_file()
+
+
+def _tiny_odirl(demos):
+    from tests.test_odirl import TINY, TINY_DD
+
+    return ODIRL("MlpPolicy", "OdirlPointMazeHardExploration-target-v0", demos, seed=3, **TINY, **TINY_DD)
+
+
+def _same_parameters(a, b) -> bool:
+    return all(th.equal(x, y) for x, y in zip(a.parameters(), b.parameters(), strict=True))
+
+
+def test_odirl_checkpoint_restores_the_classifiers_buffers_and_their_sampling(tmp_path, maze_demos):
+    model = _tiny_odirl(maze_demos).learn(512)
+    dd = model.dynamics
+    assert dd.n_source > 0 and dd.n_target > 0
+    ckpt = RunCheckpoint(tmp_path / "run", {"budget": 512})
+    ckpt.save(model, {"history": [], "points_done": 2, "resumed": []})
+    expected = [dd.source_buffer.sample(8).observations, dd.target_buffer.sample(8).next_observations]
+
+    restored = ckpt.restore(_tiny_odirl(maze_demos), RunCheckpoint(tmp_path / "run", {"budget": 512}).load())
+    rd = restored.dynamics
+    assert (rd.n_source, rd.n_target, rd.n_updates) == (dd.n_source, dd.n_target, dd.n_updates)
+    assert restored.num_timesteps == model.num_timesteps and restored.source_steps == model.source_steps
+    assert _same_parameters(restored.reward_net, model.reward_net)
+    assert _same_parameters(restored.generator.policy, model.generator.policy)
+    # The buffers' samplers continue where the checkpoint left them: the same next draws.
+    th.testing.assert_close(rd.source_buffer.sample(8).observations, expected[0])
+    th.testing.assert_close(rd.target_buffer.sample(8).next_observations, expected[1])
+    assert restored.trainer._gen_replay_buffer.size() == model.trainer._gen_replay_buffer.size() > 0
+    restored.learn(256)  # and trains on
+    assert restored.num_timesteps == model.num_timesteps + 256
+
+    with pytest.raises(CheckpointMismatchError, match="budget"):
+        RunCheckpoint(tmp_path / "run", {"budget": 1024}).load()
+
+
+def test_replay_buffers_of_another_class_are_refused(tmp_path, maze_demos):
+    from sb3_odirl import AIRL
+    from tests.test_odirl import TINY
+
+    airl = AIRL("MlpPolicy", "OdirlPointMazeHardExploration-target-v0", maze_demos, seed=0, **TINY)
+    airl.save_replay_buffer(tmp_path / "airl_buffers.pkl")
+    with pytest.raises(TypeError, match="replay buffers of a AIRL model, not a ODIRL"):
+        _tiny_odirl(maze_demos).load_replay_buffer(tmp_path / "airl_buffers.pkl")
+
+
+def test_ppo_and_bc_checkpoints_restore_their_training_state(tmp_path):
+    from stable_baselines3.common.env_util import make_vec_env
+
+    def ppo():
+        return PPO("MlpPolicy", make_vec_env(PAPER_MAZE, n_envs=2, seed=0), n_steps=64, batch_size=64, seed=0)
+
+    model = ppo().learn(128)
+    ckpt = RunCheckpoint(tmp_path / "ppo", {})
+    ckpt.save(model, {"history": [], "points_done": 1, "resumed": []})
+    restored = ckpt.restore(ppo(), ckpt.load())
+    assert restored.num_timesteps == 128 and _same_parameters(restored.policy, model.policy)
+
+    def bc():
+        return BC("MlpPolicy", PAPER_MAZE, batch_size=64, seed=0, policy_kwargs={"net_arch": [16]})
+
+    model = bc().learn(640)
+    ckpt = RunCheckpoint(tmp_path / "bc", {})
+    ckpt.save(model, {"history": [], "points_done": 1, "resumed": []})
+    restored = ckpt.restore(bc(), ckpt.load())
+    assert restored.samples_seen == 640 and _same_parameters(restored.policy, model.policy)
+    moments = [s["exp_avg"] for s in model.trainer.optimizer.state_dict()["state"].values()]
+    restored_moments = [s["exp_avg"] for s in restored.trainer.optimizer.state_dict()["state"].values()]
+    assert len(moments) > 0 and all(th.equal(a, b) for a, b in zip(moments, restored_moments, strict=True))
+    obs = np.zeros((1, 4), dtype=np.float32)
+    np.testing.assert_array_equal(
+        restored.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
