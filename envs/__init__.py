@@ -7,6 +7,7 @@ Kept import-light on purpose (see :mod:`odirl_envs.pairs`).
 
 from odirl_envs.bundled import BundledDataError, load_demonstrations, load_expert, load_stats
 from odirl_envs.pairs import PAIRS, EnvPair, UnknownPairError, env_ids, pair_of, register_envs
+from odirl_envs.replay import replay_transitions
 
 __all__ = [
     "PAIRS",
@@ -19,4 +20,5 @@ __all__ = [
     "load_stats",
     "pair_of",
     "register_envs",
+    "replay_transitions",
 ]

@@ -90,3 +90,46 @@ def make_ant(disable_hind_legs: bool, **kwargs: Any) -> gym.Env:
     if not disable_hind_legs:
         return env
     return DisabledActuators(env, hind_leg_actuators(env.model))
+
+
+def replay_transitions(env: gym.Env, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The next observations ``env``'s own dynamics give from each ``(s, a)`` (one env step each).
+
+    The observations of HalfCheetah-v4 and Ant-v4 leave out the root's x (and y for Ant);
+    the dynamics do not depend on them (a flat floor), so the state is set with them at 0.
+    The action goes through the env's :class:`DisabledActuators` (the target's zeroed
+    entries), then ``frame_skip`` simulator steps, as ``env.step`` would. MuJoCo's contact
+    solver warm-starts from the previous step, so a replay of a feasible transition gives
+    its ``s'`` back to about 1e-8, not bit for bit. The env's episode (step count, its state)
+    is not restored: use an env kept for replays.
+
+    :param env: a HalfCheetah or Ant member of a locomotion pair (any wrapping); reset it first.
+    :param obs: observations, shape (N, obs_dim).
+    :param actions: actions, shape (N, act_dim).
+    :return: next observations, shape (N, obs_dim).
+    """
+    robot = env.unwrapped
+    if not isinstance(robot, (HalfCheetahEnv, AntEnv)):
+        raise TypeError(f"replay_transitions needs a HalfCheetah or Ant env, got {type(robot).__name__}.")
+    if not robot._exclude_current_positions_from_observation:
+        raise ValueError("replay_transitions needs observations without the root position (the pairs' default).")
+    n_root = 1 if isinstance(robot, HalfCheetahEnv) else 2  # root x (HalfCheetah), root x and y (Ant)
+    disabled = next((w for w in _wrappers(env) if isinstance(w, DisabledActuators)), None)
+    obs, actions = np.asarray(obs, dtype=np.float64), np.asarray(actions, dtype=np.float64)
+    nq_obs = robot.model.nq - n_root
+    out = np.empty_like(obs)
+    for i in range(len(obs)):
+        qpos = np.concatenate([np.zeros(n_root), obs[i, :nq_obs]])
+        robot.set_state(qpos, obs[i, nq_obs : nq_obs + robot.model.nv].copy())
+        action = actions[i] if disabled is None else disabled.action(actions[i])
+        robot.do_simulation(action, robot.frame_skip)
+        out[i] = robot._get_obs()
+    return out
+
+
+def _wrappers(env: gym.Env) -> list[gym.Env]:
+    """``env`` and every wrapper inside it, outermost first."""
+    chain = [env]
+    while isinstance(chain[-1], gym.Wrapper):
+        chain.append(chain[-1].env)
+    return chain

@@ -34,6 +34,9 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "ODIRL (paper)": ("odirl", {}),
     "ODIRL (consistent)": ("odirl", {"correction": "consistent", "alpha": None}),  # alpha: the variant's default
     "ODIRL (expert_neg)": ("odirl", {"correction": "expert_neg", "alpha": None}),
+    # The paper's form with the other DD estimators (not the paper's: issue #13, README "DD on the expert's data").
+    "ODIRL (paper, replay DD)": ("odirl", {"dd_estimator": "replay"}),
+    "ODIRL (paper, classifiers+support DD)": ("odirl", {"dd_estimator": "classifiers+support"}),
     # The oracle: PPO with the same settings on the target's ground-truth reward. How far the
     # generator gets in this budget when the reward is the task's own (no demonstrations).
     "PPO (ground truth)": ("ppo", {}),
@@ -137,7 +140,7 @@ def train_and_evaluate(
     if result is None:  # every point was done before the interruption: the trajectories of the last one
         result = evaluate(model, env_id, n_episodes)
     train_s = train_s_before + time.time() - started
-    diagnostics = dd_diagnostics(model) if maze and isinstance(model, ODIRL) else {}
+    diagnostics = dd_diagnostics(model) if isinstance(model, ODIRL) else {}
     tag = label.replace(" ", "_").replace("(", "").replace(")", "")
     model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
     return {
@@ -149,6 +152,7 @@ def train_and_evaluate(
         "xy": result.xy,
         "reward_grid": reward_grid(model) if maze and algo in ("airl", "odirl") else None,  # state-only g(s)
         "source_steps": getattr(model, "source_steps", 0),
+        "replay_steps": getattr(model, "replay_steps", 0),  # target simulator steps of DD replays, not rollouts
         "wall_s": round(train_s, 1),
         "dd": diagnostics,
         "resumed": resumed,
@@ -177,17 +181,21 @@ def expert_transitions(trajectories: Any) -> tuple[np.ndarray, np.ndarray, np.nd
     return transitions.obs, transitions.acts, transitions.next_obs
 
 
-def dd_diagnostics(model: Any) -> dict[str, float]:
-    """DD on all expert transitions, split by whether the target can make them, and the classifiers' support.
+def dd_diagnostics(model: Any) -> dict[str, Any]:
+    """DD on all expert transitions against their target replays (:func:`dd_on_infeasible`), and the support.
 
     On the hard-exploration maze also DD on the transitions that start in its closed gap cell.
     """
+    if model.trainer.uses_classifiers and model.dynamics.n_updates == 0:
+        return {"untrained": True}  # a run too short for a classifier update: no DD to score
     obs, acts, next_obs = expert_transitions(model.demonstrations)
     dd = model.dynamics.dd(obs, acts, next_obs)
     out = {
         "dd_expert_mean": float(dd.mean()),
         "dd_expert_std": float(dd.std()),
-        "expert_support": model.trainer.expert_support(),
+        "expert_support": model.trainer.expert_support()
+        if model.dynamics.n_source and model.dynamics.n_target
+        else None,
         **dd_on_infeasible(obs, acts, next_obs, dd, target_id=model.pair.target_id),
     }
     if model.pair.name == "OdirlPointMazeHardExploration":
@@ -236,26 +244,20 @@ def dd_on_infeasible(
     tol: float = 1e-6,
     target_id: str = HARD_MAZE_ID,
 ) -> dict[str, float]:
-    """DD against the truth on expert transitions: 0 where the target can make them, -inf where not.
+    """DD against the truth on expert transitions, from their replays in a fresh env ``target_id``.
 
-    Each expert transition is replayed in a fresh env ``target_id`` (one of the two mazes,
-    whose dynamics are deterministic: :func:`odirl_envs.point_maze.replay_transitions`,
-    :func:`odirl_envs.paper_maze.replay_transitions`); it is infeasible there when the
-    replay misses the recorded s' by more than ``tol``. ``dd_infeasible_auc`` is the
-    probability that a random infeasible transition gets a lower DD than a random
-    feasible one: 1 for an estimator that ranks them right, 0.5 for a blind one.
+    Each transition's ``(s, a)`` is replayed in the target (:func:`odirl_envs.replay_transitions`;
+    its dynamics are deterministic), and the transition is infeasible there when the replay
+    misses the recorded s' by more than ``tol`` (true DD -inf, elsewhere 0).
+    ``dd_infeasible_auc`` is the probability that a random infeasible transition gets a lower
+    DD than a random feasible one: 1 for an estimator that ranks them right, 0.5 for a blind
+    one (only where both kinds occur). ``dd_miss_spearman`` is the rank correlation of DD with
+    ``-|s' - s'_T|``, the replay's miss: the measure where (as in locomotion) almost every
+    transition misses by some amount.
     """
-    import gymnasium as gym
-
-    from odirl_envs import paper_maze, point_maze
-
-    replays = {"OdirlPointMaze": paper_maze, "OdirlPointMazeHardExploration": point_maze}
-    module = replays[odirl_envs.pair_of(target_id).name]
-    target_env = gym.make(target_id)
-    target_env.reset(seed=0)
-    infeasible = module.infeasible_transitions(target_env, obs, acts, next_obs, tol)
-    target_env.close()
-    result = {"infeasible_share": float(infeasible.mean())}
+    diff = (odirl_envs.replay_transitions(target_id, obs, acts) - np.asarray(next_obs)).reshape(len(obs), -1)
+    miss, infeasible = np.linalg.norm(diff, axis=1), np.abs(diff).max(axis=1) > tol
+    result = {"infeasible_share": float(infeasible.mean()), "dd_miss_spearman": spearman(dd, -miss)}
     if infeasible.any() and not infeasible.all():
         bad, good = dd[infeasible], dd[~infeasible]
         lower = (bad[:, None] < good[None, :]).mean()  # all pairs: a few thousand by a few hundred
@@ -266,6 +268,24 @@ def dd_on_infeasible(
             dd_infeasible_auc=float(lower + 0.5 * ties),
         )
     return result
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation (ties get their mean rank); nan where either is constant."""
+
+    def ranks(v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)
+        order = np.argsort(v, kind="stable")
+        r = np.empty(len(v))
+        r[order] = np.arange(len(v))
+        _, inverse, counts = np.unique(v, return_inverse=True, return_counts=True)
+        sums = np.bincount(inverse, weights=r)
+        return sums[inverse] / counts[inverse]
+
+    rx, ry = ranks(x), ranks(y)
+    if rx.std() == 0 or ry.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
 
 
 def reward_grid(model: Any, resolution: int = 60) -> dict[str, Any]:
@@ -411,7 +431,7 @@ def main(argv: list[str] | None = None) -> None:
             )
             print(
                 f"{r['label']}: DD on expert data {d['dd_expert_mean']:+.2f} ± {d['dd_expert_std']:.2f} nats{gap}; "
-                f"expert (s, a) with classifier support: {d['expert_support']:.3f}; on the "
+                f"expert (s, a) with classifier support: {d['expert_support'] or 0:.3f}; on the "
                 f"{d['infeasible_share']:.1%} the target forbids (true DD -inf) {d.get('dd_infeasible_mean', 0):+.2f}, "
                 f"elsewhere (true 0) {d.get('dd_feasible_mean', 0):+.2f}, AUC {d.get('dd_infeasible_auc', 0.5):.2f}"
             )

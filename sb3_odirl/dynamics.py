@@ -313,6 +313,10 @@ class DynamicsDifference:
         to_torch = self.source_buffer.to_torch  # dtypes are settled by SB3's preprocess_obs
         return self.dd_tensor(to_torch(obs), to_torch(actions), to_torch(next_obs)).cpu().numpy().astype(np.float64)
 
+    def generator_dd(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """DD on the generator's (target) samples, for the corrections that use it: :meth:`dd` here."""
+        return self.dd(obs, actions, next_obs)
+
     # ------------------------------------------------------------------ persistence
 
     def state_dict(self) -> dict[str, Any]:
@@ -364,3 +368,134 @@ class DynamicsDifference:
     def load(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """Load classifiers saved by :meth:`save` into this (identically configured) estimator."""
         self.load_state_dict(th.load(path, map_location=self.device, weights_only=True))
+
+
+# ---------------------------------------------------------------------- DD from target replays
+
+#: The DD estimators ODIRL offers (``dd_estimator``); "classifiers" is the paper's.
+DD_ESTIMATORS: tuple[str, ...] = ("classifiers", "replay", "classifiers+support")
+#: Floor of the default replay sigma, for observation entries the demonstrations never change.
+MIN_REPLAY_SIGMA = 1e-6
+
+
+def default_replay_sigma(obs: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+    """The default width of the replay DD's noise model: per observation entry, the demonstrations' step size.
+
+    ``sigma_d`` is the standard deviation of ``s'_d - s_d`` over the demonstrations'
+    transitions (floored at :data:`MIN_REPLAY_SIGMA`). A replay that misses ``s'`` by one
+    typical step in one entry then costs half a nat, whatever the entry's units, and the
+    simulator's own replay error (1e-8 or less in MuJoCo) costs nothing measurable.
+    """
+    step = np.asarray(next_obs, dtype=np.float64) - np.asarray(obs, dtype=np.float64)
+    return np.maximum(step.reshape(len(step), -1).std(axis=0), MIN_REPLAY_SIGMA)
+
+
+def replay_dd(next_obs: np.ndarray, replayed_next_obs: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    r"""DD of source transitions under a Gaussian noise model of width ``sigma`` in both domains.
+
+    .. math:: DD(s, a, s') = -\sum_d (s'_d - s'_{T,d})^2 / (2 \sigma_d^2)
+
+    where :math:`s'_T` is the target's next state from ``(s, a)``: the target's density is
+    centred on its replay and the source's on the recorded ``s'`` (the normalisers cancel).
+    Exactly 0 for a transition both domains make; shape (N,).
+    """
+    n = len(next_obs)
+    miss = (np.asarray(next_obs, np.float64) - np.asarray(replayed_next_obs, np.float64)).reshape(n, -1) / sigma
+    return -0.5 * np.square(miss).sum(axis=1)
+
+
+class TargetReplay:
+    """The target's next observations from ``(s, a)`` pairs, replayed once each and kept.
+
+    :param replay_fn: ``replay_fn(obs, actions) -> next_obs`` in the target simulator (e.g.
+        :func:`odirl_envs.replay_transitions` bound to a target env kept for replays).
+    """
+
+    def __init__(self, replay_fn: Any) -> None:
+        self.replay_fn = replay_fn
+        self._cache: dict[bytes, np.ndarray] = {}
+
+    @property
+    def n_steps(self) -> int:
+        """Target simulator steps taken: one per distinct ``(s, a)`` replayed."""
+        return len(self._cache)
+
+    @staticmethod
+    def _keys(obs: np.ndarray, actions: np.ndarray) -> list[bytes]:
+        n = len(obs)
+        rows = np.concatenate(
+            [np.asarray(obs, np.float64).reshape(n, -1), np.asarray(actions, np.float64).reshape(n, -1)], axis=1
+        )
+        return [row.tobytes() for row in np.ascontiguousarray(rows)]
+
+    def __call__(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Next observations in the target, shape of ``obs``; only pairs not replayed before take a step."""
+        keys = self._keys(obs, actions)
+        new = {key: i for i, key in enumerate(keys) if key not in self._cache}  # duplicates replayed once
+        if new:
+            idx = np.fromiter(new.values(), dtype=int, count=len(new))
+            replayed = np.asarray(self.replay_fn(np.asarray(obs)[idx], np.asarray(actions)[idx]), dtype=np.float64)
+            self._cache.update(zip(new, replayed, strict=True))
+        return np.stack([self._cache[key] for key in keys]).reshape(np.shape(obs))
+
+
+class ReplayDynamicsDifference(DynamicsDifference):
+    """DD from target replays (``dd_estimator="replay"``); the paper's classifiers stay for generator samples.
+
+    ``dd(obs, actions, next_obs)`` replays each ``(s, a)`` in the target (once: replays are
+    kept, see :class:`TargetReplay`) and returns :func:`replay_dd`: right for *source*
+    transitions such as the demonstrations, where ``s'`` is the source's, which is where
+    the paper's form reads DD. On target transitions it is about 0 by construction, so the
+    corrections that need DD on generator samples (``"consistent"``) read the classifiers
+    there: :meth:`classifier_dd`, inherited with the buffers and training.
+
+    :param observation_space: the shared observation space.
+    :param action_space: the shared action space.
+    :param replay: the target replays.
+    :param sigma: the noise model's width, a scalar or one per observation entry; None for
+        :func:`default_replay_sigma` of the transitions given to :meth:`fit_sigma`.
+    :param kwargs: the classifiers' settings, as :class:`DynamicsDifference`.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        replay: TargetReplay,
+        sigma: float | Sequence[float] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(observation_space, action_space, **kwargs)
+        if not isinstance(observation_space, spaces.Box):
+            raise TypeError(
+                f"The replay DD needs a Box observation space (a distance between states), got {observation_space}."
+            )
+        self.replay = replay
+        self.sigma: np.ndarray | None = None
+        if sigma is not None:
+            sigma = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (get_flattened_obs_dim(observation_space),))
+            if not (np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
+                raise ValueError(
+                    f"replay_sigma must be finite and > 0 (one value or one per observation entry), got {sigma}."
+                )
+            self.sigma = sigma.copy()
+
+    def fit_sigma(self, obs: np.ndarray, next_obs: np.ndarray) -> None:
+        """Set the default sigma from these (demonstration) transitions, unless one was given."""
+        if self.sigma is None:
+            self.sigma = default_replay_sigma(obs, next_obs)
+
+    def dd(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """The replay DD in nats of N source transitions; arrays of shape (N, *space.shape); shape (N,)."""
+        obs, actions, next_obs = self._check(obs, actions, next_obs)
+        if self.sigma is None:
+            raise RuntimeError("The replay DD has no sigma yet: pass one, or call fit_sigma(obs, next_obs) first.")
+        return replay_dd(next_obs, self.replay(obs, actions), self.sigma)
+
+    def classifier_dd(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """The classifiers' DD (the paper's estimator), as :meth:`DynamicsDifference.dd`."""
+        return super().dd(obs, actions, next_obs)
+
+    def generator_dd(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """DD on the generator's (target) samples: the classifiers'."""
+        return self.classifier_dd(obs, actions, next_obs)

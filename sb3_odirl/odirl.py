@@ -39,10 +39,11 @@ from imitation.data import rollout, types
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
+import odirl_envs
 from sb3_odirl.adversarial import env_id_of, make_env
 from sb3_odirl.baselines import AIRL as AIRLFacade
 from sb3_odirl.callbacks import SourceRolloutCallback, TargetTransitionsCallback
-from sb3_odirl.dynamics import DynamicsDifference
+from sb3_odirl.dynamics import DD_ESTIMATORS, DynamicsDifference, ReplayDynamicsDifference, TargetReplay
 from sb3_odirl.validation import check_number, validate_odirl_args, warn_if_degenerate
 
 Correction = Literal["paper", "consistent", "expert_neg"]
@@ -107,6 +108,11 @@ class ODIRLTrainer(AIRL):
     :param dd_warmup_source: DD stays off until the source buffer holds this many transitions.
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param dd_log_samples: expert transitions on which DD and its support are logged each round.
+    :param dd_estimator: which DD ``dynamics`` gives (see :class:`ODIRL`); with ``"replay"`` and a
+        correction that reads DD on expert samples only, the classifiers are not needed: no
+        source rollouts, no classifier training, and DD is on from the first round.
+    :param target_replay: the target replays behind ``"replay"`` and ``"classifiers+support"``
+        (their steps are logged as ``target/replay_steps``).
     :param seed: seeds ODIRL's own random streams: the source rollouts' action sampling and
         that choice of expert transitions. They are separate from the generator's and the
         discriminator's, so with ``alpha = 0`` a run is exactly imitation's AIRL.
@@ -132,6 +138,8 @@ class ODIRLTrainer(AIRL):
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         dd_log_samples: int = 1024,
+        dd_estimator: str = "classifiers",
+        target_replay: TargetReplay | None = None,
         seed: int | None = None,
         **kwargs: Any,
     ) -> None:
@@ -158,12 +166,14 @@ class ODIRLTrainer(AIRL):
         self.alpha, self.correction, self.dd_clip = alpha, correction, dd_clip
         self.classifier_updates_per_round = classifier_updates_per_round
         self.dd_warmup_source, self.dd_warmup_updates = dd_warmup_source, dd_warmup_updates
+        self.dd_estimator, self.target_replay = dd_estimator, target_replay
+        #: Whether the classifiers estimate any DD the discriminator uses (not so for "replay" on expert samples only).
+        self.uses_classifiers = dd_estimator != "replay" or correction in USES_GENERATOR_DD
         self.target_callback = TargetTransitionsCallback(dynamics)
         self.source_callback = SourceRolloutCallback(source_venv, dynamics, source_ratio, source_budget, seed=seed)
         # The generator's learn now also feeds B_target and B_source (Algorithm 1, lines 4-6).
-        self.gen_callback = CallbackList(
-            [c for c in (self.gen_callback, self.target_callback, self.source_callback) if c]
-        )
+        feeds = (self.target_callback, self.source_callback) if self.uses_classifiers else ()
+        self.gen_callback = CallbackList([c for c in (self.gen_callback, *feeds) if c])
         self._pending_offsets: th.Tensor | None = None
         self._dd_log_obs = self._dd_log_sample(demonstrations, dd_log_samples, seed)
 
@@ -171,7 +181,9 @@ class ODIRLTrainer(AIRL):
 
     @property
     def dd_active(self) -> bool:
-        """Whether DD enters the logits yet (alpha > 0 and the warm-up is over)."""
+        """Whether DD enters the logits yet (alpha > 0 and, where classifiers estimate it, the warm-up is over)."""
+        if not self.uses_classifiers:
+            return self.alpha > 0  # the replay DD needs no data beyond the demonstrations
         return (
             self.alpha > 0
             and self.dynamics.n_source >= self.dd_warmup_source
@@ -193,12 +205,15 @@ class ODIRLTrainer(AIRL):
         self.logger.record("source/steps", self.source_callback.n_source_steps)
         self.logger.record("source/episodes", self.source_callback.n_source_episodes)
         self.logger.record("target/steps", self.target_callback.n_target_steps)
+        if self.target_replay is not None:
+            self.logger.record("target/replay_steps", self.target_replay.n_steps)
         self.logger.record("dd/active", float(self.dd_active))
-        if self.dynamics.n_updates > 0:
+        if self.dynamics.n_updates > 0 or not self.uses_classifiers:
             obs, acts, next_obs = self._dd_log_obs
             dd = self.dynamics.dd(obs, acts, next_obs)
             self.logger.record("dd/expert_mean", float(dd.mean()))
             self.logger.record("dd/expert_std", float(dd.std()))
+        if self.dynamics.n_source > 0 and self.dynamics.n_target > 0:
             self.logger.record("dd/expert_support", self.expert_support())
         return stats
 
@@ -280,16 +295,16 @@ class ODIRLTrainer(AIRL):
         if not self.dd_active:
             return th.zeros(n, device=device), th.zeros(len(gen["obs"]), device=device)  # exactly AIRL
 
-        def dd(samples: Mapping) -> th.Tensor:
+        def dd(samples: Mapping, estimate: Any = self.dynamics.dd) -> th.Tensor:
             arrays = (
                 np.asarray(samples[k].cpu() if th.is_tensor(samples[k]) else samples[k])
                 for k in ("obs", "acts", "next_obs")
             )
-            return th.as_tensor(self.dynamics.dd(*arrays), dtype=th.float32, device=device)
+            return th.as_tensor(estimate(*arrays), dtype=th.float32, device=device)
 
         # DD of the generator samples only where the correction puts it on their logits.
         uses_gen = self.correction in USES_GENERATOR_DD
-        dd_gen = dd(gen) if uses_gen else th.zeros(len(gen["obs"]), device=device)
+        dd_gen = dd(gen, self.dynamics.generator_dd) if uses_gen else th.zeros(len(gen["obs"]), device=device)
         return dd_logit_offsets(dd(expert), dd_gen, self.alpha, self.correction, self.dd_clip)
 
     def logits_expert_is_high(
@@ -332,6 +347,26 @@ class ODIRL(AIRLFacade):
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param classifier_kwargs: passed to :class:`~sb3_odirl.dynamics.DynamicsDifference`
         (``hidden_sizes``, ``learning_rate``, ``input_noise``, ``batch_size``, ...).
+    :param dd_estimator: where the DD on the expert samples comes from (``model.dynamics.dd``
+        returns it, whichever is chosen):
+
+        - ``"classifiers"`` (default): the paper's two domain classifiers, trained on the
+          generator's target transitions and the sparse source rollouts;
+        - ``"replay"``: each demonstration's ``(s, a)`` replayed once in the target simulator
+          (``odirl_envs.replay_transitions``), and DD from a Gaussian noise model of width
+          ``replay_sigma`` around both next states
+          (:func:`~sb3_odirl.dynamics.replay_dd`); no source interaction at all. The
+          corrections that read DD on generator samples (``"consistent"``) read the
+          classifiers there, so they still train on source rollouts;
+        - ``"classifiers+support"``: the paper's classifiers, with the demonstrations added
+          once to ``B_source`` (they are source transitions) and their target replays to
+          ``B_target``, so the classifiers have data where DD is read.
+
+        The replays (one target step per distinct demonstration transition) are counted in
+        :attr:`replay_steps`, apart from the generator's ``num_timesteps``.
+    :param replay_sigma: the noise model's width for ``"replay"``: a scalar or one value
+        per observation entry; None for the demonstrations' per-entry step size
+        (:func:`~sb3_odirl.dynamics.default_replay_sigma`).
     :param kwargs: see :class:`~sb3_odirl.baselines.AIRL`.
     """
 
@@ -354,11 +389,19 @@ class ODIRL(AIRLFacade):
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         classifier_kwargs: dict[str, Any] | None = None,
+        dd_estimator: str = "classifiers",
+        replay_sigma: float | list[float] | None = None,
         **kwargs: Any,
     ) -> None:
         # Check what can be checked before anything is built.
         if correction not in CORRECTIONS:
             raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}.")
+        if dd_estimator not in DD_ESTIMATORS:
+            raise ValueError(f"dd_estimator must be one of {DD_ESTIMATORS}, got {dd_estimator!r}.")
+        if replay_sigma is not None and dd_estimator != "replay":
+            raise ValueError(
+                f"replay_sigma is the width of the replay DD; it needs dd_estimator='replay', not {dd_estimator!r}."
+            )
         alpha = DEFAULT_ALPHA[correction] if alpha is None else alpha
         validate_odirl_args(
             alpha,
@@ -378,13 +421,16 @@ class ODIRL(AIRLFacade):
             classifier_updates_per_round=classifier_updates_per_round,
             dd_warmup_source=dd_warmup_source,
             dd_warmup_updates=dd_warmup_updates,
+            dd_estimator=dd_estimator,
         )
+        self.replay_sigma = replay_sigma
         self._source_env_arg, self._source_ratio_arg = source_env, source_ratio
         self.classifier_kwargs = dict(classifier_kwargs or {})
         self._subclass_kwargs = {
             **self.odirl_kwargs,
             "source_ratio": source_ratio,
             "classifier_kwargs": self.classifier_kwargs,
+            "replay_sigma": replay_sigma,
             "source_env": source_env if isinstance(source_env, str) else None,
         }
         super().__init__(policy, env, demonstrations, **kwargs)
@@ -415,14 +461,51 @@ class ODIRL(AIRLFacade):
                 raise ValueError("Pass `source_ratio=` (target steps per source step) for an unregistered env.")
             ratio = self.pair.source_ratio
         self.source_ratio = ratio  # a given ratio was validated in __init__; the pairs' are 30 or 100
-        self.dynamics = DynamicsDifference(
-            self.env.observation_space, self.env.action_space, seed=self.seed, **self.classifier_kwargs
-        )
+        self.target_replay = None if self.odirl_kwargs["dd_estimator"] == "classifiers" else self._make_target_replay()
+        spaces_args = (self.env.observation_space, self.env.action_space)
+        if self.odirl_kwargs["dd_estimator"] == "replay":
+            self.dynamics: DynamicsDifference = ReplayDynamicsDifference(
+                *spaces_args, self.target_replay, self.replay_sigma, seed=self.seed, **self.classifier_kwargs
+            )
+        else:
+            self.dynamics = DynamicsDifference(*spaces_args, seed=self.seed, **self.classifier_kwargs)
+        if self.target_replay is not None:
+            # The replays are made once, here: every later DD lookup of a demonstration is a cache hit.
+            transitions = rollout.flatten_trajectories(list(self.demonstrations))
+            obs, acts, next_obs = transitions.obs, transitions.acts, transitions.next_obs
+            replayed = self.target_replay(obs, acts)
+            if isinstance(self.dynamics, ReplayDynamicsDifference):
+                self.dynamics.fit_sigma(obs, next_obs)
+            else:  # "classifiers+support": the classifiers see data where DD is read
+                self.dynamics.add_source(obs, acts, next_obs)
+                self.dynamics.add_target(obs, acts, replayed)
+
+    def _make_target_replay(self) -> TargetReplay:
+        """Replays in a copy of the target kept for them (never the env the generator trains in)."""
+        import functools
+
+        import gymnasium as gym
+
+        if self.env_id is None:
+            raise ValueError(
+                f"dd_estimator={self.odirl_kwargs['dd_estimator']!r} replays the demonstrations in the target "
+                "simulator, so the target must be a registered env id (or a VecEnv made from one)."
+            )
+        replay_env = gym.make(self.env_id)
+        replay_env.reset(seed=self.seed)
+        self._replay_env = replay_env
+        return TargetReplay(functools.partial(odirl_envs.replay_transitions, replay_env))
+
+    @property
+    def replay_steps(self) -> int:
+        """Target simulator steps spent on replays of transitions (0 for the paper's estimator)."""
+        return 0 if self.target_replay is None else self.target_replay.n_steps
 
     def _make_trainer(self, **kwargs: Any) -> ODIRLTrainer:
         return ODIRLTrainer(
             source_venv=self.source_env,
             dynamics=self.dynamics,
+            target_replay=self.target_replay,
             source_ratio=self.source_ratio,
             seed=self.seed,
             **self.odirl_kwargs,

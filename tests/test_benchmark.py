@@ -136,7 +136,10 @@ def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
     assert set(runs) == {"GAIL", "ODIRL (paper)"}
     for r in runs.values():
         assert r["env_id"] == "OdirlHalfCheetah-target-v0" and r["final"]["target_steps"] == 512
-        assert "reached_rate" not in r["final"] and r["dd"] == {}  # no goal, no maze diagnostics
+        assert "reached_rate" not in r["final"]  # no goal
+    assert runs["GAIL"]["dd"] == {}
+    dd = runs["ODIRL (paper)"]["dd"]  # DD against the target's replays: nearly every expert transition misses
+    assert dd["infeasible_share"] > 0.9 and -1 <= dd["dd_miss_spearman"] <= 1 and "dd_infeasible_auc" not in dd
     assert runs["ODIRL (paper)"]["source_steps"] == 512 // 100  # the locomotion ratio, from odirl.yml
     with pytest.raises(ValueError, match="OdirlPointMazeHardExploration-target-v0 only"):
         compare_main([*argv, "--exact-dd", "--out", str(tmp_path / "other")])

@@ -132,3 +132,13 @@ def test_zoo_normalize_true_saves_and_reuses_the_statistics(tmp_path):
     assert (run / MAZE / "vecnormalize.pkl").is_file()
     out = zoo_enjoy("odirl", logs)
     assert "Mean reward" in out
+
+
+def test_zoo_yaml_key_selects_the_dd_estimator(tmp_path):
+    logs = tmp_path / "logs"
+    params = [*TINY, *TINY_ODIRL, "dd_estimator:'replay'"]
+    zoo_train("odirl", "-n", "128", "--seed", "0", "--log-folder", str(logs), "-params", *params)
+    from sb3_odirl import ODIRL
+
+    model = ODIRL.load(logs / "odirl" / f"{MAZE}_1" / f"{MAZE}.zip")
+    assert model.trainer.dd_estimator == "replay" and model.replay_steps > 0 and model.source_steps == 0

@@ -1,11 +1,11 @@
-"""DD on the expert's transitions against the truth, for saved ODIRL models on either maze.
+"""DD on the expert's transitions against the truth, for saved ODIRL models of any pair.
 
 ``python -m sb3_odirl.benchmark.dd_expert runs/maze_models/maze_report/ODIRL_*.zip --out F``
 loads each model, evaluates its DD estimator on every bundled expert transition and
-compares it with the truth, which PointMaze's deterministic dynamics give exactly:
-DD is 0 on the transitions the target can make and -inf on those it cannot (found by
-replaying each one in the target, :func:`sb3_odirl.demo.dd_on_infeasible`). Writes
-one JSON with a row per model and provenance.
+compares it with the target's replay of that transition (:func:`sb3_odirl.demo.dd_on_infeasible`):
+on the mazes the truth is exact (DD is 0 where the replay gives s' back and -inf where
+not: the AUC); on every pair the rank correlation with ``-|s' - s'_T|``. Writes one JSON
+with a row per model and provenance.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ def expert_dd_report(path: str | pathlib.Path) -> dict[str, Any]:
     return {
         "model": str(path),
         "correction": model.trainer.correction,
+        "dd_estimator": model.trainer.dd_estimator,
+        "replay_steps": model.replay_steps,
         "alpha": model.trainer.alpha,
         "classifier_updates": model.dynamics.n_updates,
         "transitions": len(obs),
@@ -53,7 +55,8 @@ def main(argv: list[str] | None = None) -> None:
         bad, good = row.get("dd_infeasible_mean", nan), row.get("dd_feasible_mean", nan)
         print(
             f"{pathlib.Path(path).name}: infeasible {row['infeasible_share']:.3f}, DD mean on infeasible "
-            f"{bad:+.2f} vs feasible {good:+.2f}, AUC {row.get('dd_infeasible_auc', nan):.3f}",
+            f"{bad:+.2f} vs feasible {good:+.2f}, AUC {row.get('dd_infeasible_auc', nan):.3f}, "
+            f"Spearman with -|s' - s'_T| {row['dd_miss_spearman']:.3f}",
             flush=True,
         )
         rows.append(row)
