@@ -3,6 +3,17 @@
 from sb3_odirl.baselines import AIRL, BC, GAIL
 from sb3_odirl.dynamics import DynamicsDifference
 from sb3_odirl.odirl import ODIRL, ODIRLTrainer, dd_logit_offsets
+from sb3_odirl.reward_env import LearnedRewardVecEnv, learned_reward_env
 
-__all__ = ["AIRL", "BC", "GAIL", "ODIRL", "DynamicsDifference", "ODIRLTrainer", "dd_logit_offsets"]
+__all__ = [
+    "AIRL",
+    "BC",
+    "GAIL",
+    "ODIRL",
+    "DynamicsDifference",
+    "LearnedRewardVecEnv",
+    "ODIRLTrainer",
+    "dd_logit_offsets",
+    "learned_reward_env",
+]
 __version__ = "0.1.0"

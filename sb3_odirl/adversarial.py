@@ -27,9 +27,10 @@ from imitation.algorithms.adversarial.common import AdversarialTrainer
 from imitation.data import serialize
 from imitation.data.types import Trajectory
 from imitation.data.wrappers import RolloutInfoWrapper
-from imitation.rewards.reward_nets import RewardNet
+from imitation.rewards.reward_nets import NormalizedRewardNet, RewardNet
 from imitation.util import logger as imit_logger
 from imitation.util import networks
+from imitation.util.networks import RunningNorm
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
@@ -120,6 +121,15 @@ class AdversarialAlgorithm:
     :param gen_replay_buffer_capacity: generator samples the discriminator draws from
         (default: the last round's).
     :param reward_net_kwargs: passed to the reward net.
+    :param normalize_reward_input: the reward net normalizes its inputs with a ``RunningNorm``
+        (imitation's ``normalize_input_layer``; default on, as imitation's recipes). It is part
+        of the discriminator and sees raw observations.
+    :param normalize_reward_output: the generator is trained on the learned reward normalized
+        to running mean 0 and std 1 (imitation's ``NormalizedRewardNet`` with ``RunningNorm``, as
+        its tuned recipes). The discriminator's logits, ``reward`` and ODIRL's DD are untouched.
+    :param normalize_policy_features: the generator's policy normalizes its observations with a
+        ``RunningNorm`` (imitation's ``NormalizeFeaturesExtractor``, as its recipes); the
+        discriminator and ODIRL's classifiers still see raw observations.
     :param allow_variable_horizon: let episodes differ in length (default: the pair's
         ``not fixed_horizon``; False for unregistered envs, as imitation).
     :param bc_pretrain_samples: before the first round, clone the demonstrations into the
@@ -152,6 +162,9 @@ class AdversarialAlgorithm:
         disc_learning_rate: float = 3e-4,
         gen_replay_buffer_capacity: int | None = None,
         reward_net_kwargs: dict[str, Any] | None = None,
+        normalize_reward_input: bool = True,
+        normalize_reward_output: bool = False,
+        normalize_policy_features: bool = False,
         allow_variable_horizon: bool | None = None,
         bc_pretrain_samples: int = 0,
         bc_kwargs: dict[str, Any] | None = None,
@@ -191,6 +204,9 @@ class AdversarialAlgorithm:
             seed=seed,
             verbose=verbose,
         )
+        for name in ("normalize_reward_input", "normalize_reward_output", "normalize_policy_features"):
+            if not isinstance(locals()[name], bool):
+                raise TypeError(f"{name} must be True or False, got {locals()[name]!r}.")
         self.seed, self.verbose, self.device = seed, verbose, device
         if seed is not None:
             set_random_seed(seed)
@@ -212,6 +228,8 @@ class AdversarialAlgorithm:
         self._logger = self._make_logger()
 
         gen_args.update(generator_kwargs or {})
+        if normalize_policy_features:
+            policy_kwargs = with_normalized_features(policy_kwargs)
         self.generator = generator_class(
             policy, self.env, policy_kwargs=policy_kwargs, seed=seed, device=device, verbose=0, **gen_args
         )
@@ -220,7 +238,9 @@ class AdversarialAlgorithm:
                 f"{self.algo_name} needs a stochastic generator policy to compute log pi(a|s); "
                 f"{type(self.generator.policy).__name__} is not one. Use PPO or SAC."
             )
-        self.reward_net = self._make_reward_net(dict(reward_net_kwargs or {}))
+        reward_net_kwargs = dict(reward_net_kwargs or {})
+        reward_net_kwargs.setdefault("normalize_input_layer", RunningNorm if normalize_reward_input else None)
+        self.reward_net = self._make_reward_net(reward_net_kwargs)
         # With VecNormalize, imitation's trainer gets the raw env underneath it: the
         # discriminator must compare raw generator samples with the raw demonstrations.
         self.vec_normalize = self.env if isinstance(self.env, VecNormalize) else None
@@ -240,6 +260,12 @@ class AdversarialAlgorithm:
         )
         if self.vec_normalize is not None:
             self._normalize_generator_side(self.vec_normalize)
+        self.generator_reward_norm: NormalizedRewardNet | None = None
+        if normalize_reward_output:
+            # The generator's reward only: imitation's RewardVecEnvWrapper calls reward_fn for each
+            # step's reward; the discriminator keeps training the raw net.
+            self.generator_reward_norm = NormalizedRewardNet(self.trainer.reward_train, RunningNorm)
+            self.trainer.venv_wrapped.reward_fn = self.generator_reward_norm.predict_processed
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
 
@@ -539,6 +565,9 @@ class AdversarialAlgorithm:
             "disc_step": self.trainer._disc_step,
             "extra": self._extra_state(),
             "bc_pretrained": self.bc_pretrained,
+            "reward_output_norm": None
+            if self.generator_reward_norm is None
+            else self.generator_reward_norm.normalize_output_layer.state_dict(),
         }
 
     def _load_state(self, state: dict[str, Any]) -> None:
@@ -548,6 +577,8 @@ class AdversarialAlgorithm:
         self.trainer._global_step, self.trainer._disc_step = state["global_step"], state["disc_step"]
         self._load_extra_state(state["extra"])
         self.bc_pretrained = state.get("bc_pretrained", False)
+        if self.generator_reward_norm is not None and state.get("reward_output_norm") is not None:
+            self.generator_reward_norm.normalize_output_layer.load_state_dict(state["reward_output_norm"])
 
     def save(self, path: str | os.PathLike) -> None:
         """Save generator, reward net, subclass state (e.g. classifiers) and hyperparameters to a zip."""
@@ -637,6 +668,21 @@ class AdversarialAlgorithm:
         model._load_state(state)
         model.generator.num_timesteps = _saved_num_timesteps(gen_data)
         return model
+
+
+def with_normalized_features(policy_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """``policy_kwargs`` with imitation's ``NormalizeFeaturesExtractor`` (a ``RunningNorm``) as features extractor."""
+    from imitation.policies.base import NormalizeFeaturesExtractor
+
+    policy_kwargs = dict(policy_kwargs or {})
+    if policy_kwargs.get("features_extractor_class", NormalizeFeaturesExtractor) is not NormalizeFeaturesExtractor:
+        raise ValueError(
+            "normalize_policy_features=True sets the policy's features extractor, but policy_kwargs already has "
+            f"features_extractor_class={policy_kwargs['features_extractor_class'].__name__}; use one or the other."
+        )
+    policy_kwargs["features_extractor_class"] = NormalizeFeaturesExtractor
+    policy_kwargs.setdefault("features_extractor_kwargs", {"normalize_class": RunningNorm})
+    return policy_kwargs
 
 
 def train_bc(cloner: Any, n_samples: int, batch_size: int) -> int:

@@ -15,7 +15,6 @@ import torch as th
 from imitation.algorithms.adversarial import airl as imitation_airl
 from imitation.algorithms.adversarial import gail as imitation_gail
 from imitation.rewards.reward_nets import BasicRewardNet, BasicShapedRewardNet, RewardNet
-from imitation.util.networks import RunningNorm
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
@@ -31,7 +30,7 @@ class AIRL(AdversarialAlgorithm):
     """Adversarial IRL (Fu et al., 2018) through imitation's ``AIRL``, SB3-style.
 
     The reward net is imitation's ``BasicShapedRewardNet``, ``f = g + gamma h(s') - h(s)``
-    with the generator's gamma, inputs normalized by a ``RunningNorm``.
+    with the generator's gamma, inputs normalized by a ``RunningNorm`` (``normalize_reward_input``).
 
     :param state_only: ``g(s)`` instead of ``g(s, a)`` (the paper's choice for its reward plots).
     :param policy_reward: what the generator maximizes. ``"f"`` (default): imitation's AIRL,
@@ -74,6 +73,11 @@ class AIRL(AdversarialAlgorithm):
                 f"policy_reward='logit' needs an on-policy generator (PPO) that records log pi per step; "
                 f"got {type(self.generator).__name__}. Use policy_reward='f' with it."
             )
+        if self.generator_reward_norm is not None:
+            raise ValueError(
+                "policy_reward='logit' with normalize_reward_output=True would scale f but not log pi; "
+                "use one or the other."
+            )
         norm = self.get_vec_normalize_env()
         if norm is not None and norm.norm_reward:
             raise ValueError(
@@ -84,7 +88,6 @@ class AIRL(AdversarialAlgorithm):
         trainer.gen_callback = CallbackList([c for c in (trainer.gen_callback, PolicyLogitRewardCallback()) if c])
 
     def _make_reward_net(self, kwargs: dict[str, Any]) -> RewardNet:
-        kwargs.setdefault("normalize_input_layer", RunningNorm)
         return BasicShapedRewardNet(
             self.env.observation_space,
             self.env.action_space,
@@ -109,7 +112,6 @@ class GAIL(AdversarialAlgorithm):
     algo_name = "GAIL"
 
     def _make_reward_net(self, kwargs: dict[str, Any]) -> RewardNet:
-        kwargs.setdefault("normalize_input_layer", RunningNorm)
         return BasicRewardNet(self.env.observation_space, self.env.action_space, **kwargs)
 
     def _make_trainer(self, **kwargs: Any) -> Any:
@@ -135,6 +137,8 @@ class BC:
     :param l2_weight: imitation's weight decay.
     :param n_envs: envs of ``get_env`` when ``env`` is an id.
     :param policy_kwargs: the policy's keyword arguments.
+    :param normalize_policy_features: the policy normalizes its observations with a
+        ``RunningNorm`` (imitation's ``NormalizeFeaturesExtractor``), as the adversarial facades' option.
     :param seed: seeds the policy's initialisation and the minibatch order.
     :param verbose: 0 silent, 1 imitation's training log.
     :param device: torch device.
@@ -154,6 +158,7 @@ class BC:
         l2_weight: float = 0.0,
         n_envs: int = 1,
         policy_kwargs: dict[str, Any] | None = None,
+        normalize_policy_features: bool = False,
         seed: int | None = None,
         verbose: int = 0,
         device: Any = "auto",
@@ -163,7 +168,7 @@ class BC:
         from stable_baselines3 import PPO
         from stable_baselines3.common.utils import set_random_seed
 
-        from sb3_odirl.adversarial import env_id_of, load_demonstrations, make_env
+        from sb3_odirl.adversarial import env_id_of, load_demonstrations, make_env, with_normalized_features
 
         validate_bc_args(
             dict(batch_size=batch_size, learning_rate=learning_rate, ent_weight=ent_weight, l2_weight=l2_weight)
@@ -178,6 +183,8 @@ class BC:
         demos, _ = load_demonstrations(demonstrations, self.env_id)
         self.demonstrations = check_demonstrations(demos, self.env, batch_size, batch_name="batch_size")
         self.batch_size, self.verbose = batch_size, verbose
+        if normalize_policy_features:
+            policy_kwargs = with_normalized_features(policy_kwargs)
         # PPO only holds the policy (its architecture, save/load and predict); it never trains.
         self.holder = PPO(policy, self.env, policy_kwargs=policy_kwargs, seed=seed, device=device, verbose=0)
         self.trainer = bc.BC(

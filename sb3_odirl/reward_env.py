@@ -1,0 +1,80 @@
+"""A frozen learned reward as an SB3 environment: re-train a fresh agent on it alone.
+
+The test of a learned reward rather than of the generator that came with it: any SB3
+algorithm trained on :func:`learned_reward_env` sees the learned reward in place of the
+env's, while the env's own reward stays in each step's ``info["original_env_rew"]`` and
+in the ``Monitor`` episode returns that ``evaluate_policy`` and ``EvalCallback`` report.
+
+imitation's ``RewardVecEnvWrapper`` does the wrapping; what is added here is the
+freezing (a copy of the reward net, in eval mode, so neither later training of the model
+nor the wrapper's use changes it, and no input normalization statistics move).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+from imitation.rewards.reward_nets import RewardNet
+from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv
+
+
+class LearnedRewardVecEnv(RewardVecEnvWrapper):
+    """``venv`` with each step's reward replaced by a frozen copy of ``reward_net``.
+
+    :param venv: the env to train in (its reward is kept in ``info["original_env_rew"]``).
+    :param reward_net: the learned reward, ``r(s, a, s', done)``; copied, so the wrapper's
+        reward never changes afterwards.
+    """
+
+    def __init__(self, venv: VecEnv, reward_net: RewardNet) -> None:
+        self.reward_net = copy.deepcopy(reward_net).eval()
+        for parameter in self.reward_net.parameters():
+            parameter.requires_grad_(False)
+        super().__init__(venv, reward_fn=self.learned_reward)
+
+    def learned_reward(self, obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        """The frozen reward of a batch of transitions, shape (N,) (no statistics are updated)."""
+        return self.reward_net.predict(obs, acts, next_obs, dones)
+
+
+def learned_reward_env(
+    model: Any,
+    env: str | VecEnv | None = None,
+    *,
+    shaped: bool = False,
+    n_envs: int = 1,
+    seed: int | None = None,
+) -> LearnedRewardVecEnv:
+    """A VecEnv that rewards with ``model``'s learned reward, frozen now, for any SB3 algorithm.
+
+    ``PPO("MlpPolicy", learned_reward_env(odirl)).learn(200_000)`` trains a fresh agent on
+    ODIRL's reward alone.
+
+    :param model: a trained :class:`~sb3_odirl.ODIRL`, :class:`~sb3_odirl.AIRL` or
+        :class:`~sb3_odirl.GAIL`.
+    :param env: where to train: an env id or a VecEnv; default the model's own target.
+    :param shaped: AIRL and ODIRL: the shaped ``f = g + gamma h(s') - h(s)`` instead of the
+        unshaped ``g`` (default ``g``, state-only ``g(s)`` by default: the reward the paper
+        transfers). GAIL has one reward (its discriminator's), used either way.
+    :param n_envs: envs when ``env`` is an id.
+    :param seed: seeds those envs.
+    """
+    from sb3_odirl.adversarial import AdversarialAlgorithm, make_env
+
+    if not isinstance(model, AdversarialAlgorithm):
+        raise TypeError(
+            f"learned_reward_env needs a model with a learned reward (ODIRL, AIRL, GAIL), got {type(model).__name__}."
+        )
+    trainer = model.trainer
+    reward_net = trainer.reward_train if shaped else trainer.reward_test
+    venv = make_env(env if env is not None else model.env_id, n_envs, seed)
+    for space in ("observation_space", "action_space"):
+        if getattr(venv, space) != getattr(model.env, space):
+            raise ValueError(
+                f"The env's {space} {getattr(venv, space)} is not the one the reward was learned on "
+                f"({getattr(model.env, space)})."
+            )
+    return LearnedRewardVecEnv(venv, reward_net)
