@@ -7,6 +7,7 @@ and the saved format is imitation's (``imitation.data.serialize``).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import datetime
 import hashlib
@@ -114,6 +115,47 @@ def run_expert(expert: Any, env_id: str, n_episodes: int, seed: int, determinist
     final = [bool(t.infos[-1]["is_success"]) for t in trajectories] if has_success else None
     trajectories = [dataclasses.replace(t, infos=None) for t in trajectories]  # they hold a copy of every episode
     return Episodes(env_id, trajectories, reached, final, seed)
+
+
+class UniformRandomPolicy:
+    """Uniformly random actions from an action space (seeded), with SB3's ``predict``: the 0 of normalized scores.
+
+    :param action_space: where the actions are drawn.
+    :param seed: seeds the draws.
+    """
+
+    def __init__(self, action_space: Any, seed: int) -> None:
+        self.action_space = copy.deepcopy(action_space)
+        self.action_space.seed(seed)
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False
+    ) -> tuple[np.ndarray, None]:
+        """One random action per observation of the batch ``(n_envs, *obs_shape)``."""
+        return np.stack([self.action_space.sample() for _ in range(np.shape(observation)[0])]), None
+
+
+def add_random_baseline(pair_name: str, n_episodes: int = 10, seed: int = 2000) -> dict[str, Any]:
+    """Run :class:`UniformRandomPolicy` in both domains of a pair and record it in the bundle's ``stats.json``.
+
+    The normalized scores of the benchmarks are ``(return - random) / (expert - random)``;
+    this writes ``stats["random"] = {"source": ..., "target": ...}`` (return figures, seeds).
+    """
+    import gymnasium as gym
+
+    pair = odirl_envs.PAIRS[pair_name]
+    path = data_dir(pair_name) / STATS_FILE
+    stats = json.loads(path.read_text())
+    space = gym.make(pair.source_id).action_space
+    stats["random"] = {
+        domain: run_expert(UniformRandomPolicy(space, seed), env_id, n_episodes, seed, deterministic=False).stats()
+        for domain, env_id in (("source", pair.source_id), ("target", pair.target_id))
+    }
+    stats["random"]["policy"] = f"uniform over the action space, seeded {seed}"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(stats, indent=2))
+    os.replace(tmp, path)
+    return stats["random"]
 
 
 def sha256(path: str | os.PathLike) -> str:

@@ -198,7 +198,7 @@ def training_facts(folder: pathlib.Path, model_file: pathlib.Path) -> dict[str, 
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: ``python -m sb3_odirl.experts {train,bundle,evaluate} PAIR``."""
+    """Command line: ``python -m sb3_odirl.experts {train,bundle,evaluate,random} PAIR``."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.experts", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("train", help="train or resume a SAC expert in the source domain of PAIR")
@@ -221,8 +221,16 @@ def main(argv: list[str] | None = None) -> None:
     e = sub.add_parser("evaluate", help="print the bundled experts' source and target figures")
     e.add_argument("pairs", nargs="*", help="default: every pair with a bundle")
     e.add_argument("--fresh", type=int, default=0, help="also re-run the bundled expert for this many episodes")
+    r = sub.add_parser("random", help="record a uniform-random policy's returns in PAIR's stats (normalized scores' 0)")
+    r.add_argument("pairs", nargs="+")
+    r.add_argument("--episodes", type=int, default=10)
+    r.add_argument("--seed", type=int, default=2000)
     args = parser.parse_args(argv)
-    if args.command == "train":
+    if args.command == "random":
+        for name in args.pairs:
+            baseline = demos.add_random_baseline(odirl_envs.pair_of(name).name, args.episodes, args.seed)
+            print(name, {d: round(baseline[d]["return_mean"], 1) for d in ("source", "target")})
+    elif args.command == "train":
         folder = train_expert(
             args.pair,
             seed=args.seed,

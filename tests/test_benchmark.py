@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from sb3_odirl.benchmark.speed import main
 
@@ -177,3 +178,23 @@ def test_game_diagnostics_record_both_terms_of_the_logit(tmp_path):
     assert set(h["g"]) == set(MAZE_LANDMARKS) and 0.85 < result["demo_states_within_success_radius"] < 1.0
     with pytest.raises(SystemExit):  # diagnostics are for tuning seeds only
         game_main(["--seed", "3", "--out", str(out)])
+
+
+def test_normalized_scores_put_random_at_0_the_expert_at_1_and_the_oracle_at_1_in_a_target():
+    import odirl_envs
+    from sb3_odirl.benchmark.table import normalized_score, rows, target_score
+
+    stats = odirl_envs.load_stats("OdirlHalfCheetah")
+    source, target = odirl_envs.PAIRS["OdirlHalfCheetah"].ids
+    assert normalized_score(stats["random"]["source"]["return_mean"], source) == pytest.approx(0.0)
+    assert normalized_score(stats["source"]["return_mean"], source) == pytest.approx(1.0)
+    assert normalized_score(stats["target"]["return_mean"], target) == pytest.approx(1.0)  # the expert in the target
+    assert target_score(stats["target"]["return_mean"], target, [3000.0, 1000.0, 2000.0]) == pytest.approx(0.0)
+    assert target_score(2000.0, target, [3000.0, 1000.0, 2000.0]) == pytest.approx(1.0)  # the oracle's median
+
+    def run(label, seed, ret):
+        final = {"return_mean": ret}
+        return {"label": label, "env_id": target, "seed": seed, "history": [final], "final": final}
+
+    table = rows([run("PPO (ground truth)", 0, 2000.0), run("AIRL", 0, stats["target"]["return_mean"])])
+    assert "0: 2000.0 (" in table[2] and "/ 1.00)" in table[2] and "/ 0.00)" in table[3]

@@ -179,3 +179,19 @@ def test_bundled_expert_reproduces_its_source_return(name):
     episodes = demos.run_expert(odirl_envs.load_expert(name), odirl_envs.PAIRS[name].source_id, 3, seed=12345)
     fresh = episodes.stats()["return_mean"]
     assert abs(fresh - stats["source"]["return_mean"]) <= max(stats["source"]["return_std"], 1e-6) * 2
+
+
+def test_the_recorded_random_baseline_is_what_the_seeded_random_policy_gets():
+    import gymnasium as gym
+
+    from sb3_odirl.demos import UniformRandomPolicy, run_expert
+
+    pair = odirl_envs.PAIRS["OdirlPointMaze"]
+    stats = odirl_envs.load_stats(pair.name)["random"]
+    seed = stats["source"]["seed"]
+    space = gym.make(pair.source_id).action_space
+    again = run_expert(UniformRandomPolicy(space, seed), pair.source_id, stats["source"]["episodes"], seed, False)
+    assert again.stats()["return_mean"] == stats["source"]["return_mean"]
+    for name in odirl_envs.PAIRS:  # every pair has one: the 0 of its normalized scores
+        random = odirl_envs.load_stats(name)["random"]
+        assert random["source"]["return_mean"] < odirl_envs.load_stats(name)["source"]["return_mean"]

@@ -5,7 +5,11 @@ every run JSON (``<label>_seed<N>.json``, as :mod:`sb3_odirl.benchmark.compare` 
 them) in the folders and prints one markdown row per (env, method): the seeds, how many
 reached the goal at the final evaluation in at least ``--reached`` of the episodes, and per
 seed the final ``reached_rate`` / ``success_rate`` / return, plus the reached rate at every
-evaluation point. Partial folders (runs still missing) print what is there.
+evaluation point. Without a goal (locomotion), per seed the final return and in brackets
+its normalized score, 0 = a uniform-random policy and 1 = the expert in that domain
+(:func:`normalized_score`), and in a target also 0 = the source expert executed there,
+1 = the ``PPO (ground truth)`` oracle's median (:func:`target_score`). Partial folders
+(runs still missing) print what is there.
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ import json
 import pathlib
 from collections import defaultdict
 from typing import Any
+
+import numpy as np
 
 
 def load_runs(folders: list[str]) -> list[dict[str, Any]]:
@@ -26,6 +32,47 @@ def load_runs(folders: list[str]) -> list[dict[str, Any]]:
     return runs
 
 
+#: The label of the ground-truth reference whose median final return is the target score's 1.
+ORACLE = "PPO (ground truth)"
+
+
+def normalized_score(ret: float, env_id: str) -> float:
+    """``(ret - random) / (expert - random)`` in ``env_id``'s domain: 0 a uniform-random policy, 1 the expert.
+
+    The expert is the pair's bundled (source) expert executed in that domain, and
+    "random" the bundle's ``stats["random"]`` (``python -m sb3_odirl.experts random PAIR``).
+    """
+    import odirl_envs
+
+    pair = odirl_envs.pair_of(env_id)
+    stats = odirl_envs.load_stats(pair.name)
+    domain = pair.domain_of(env_id)
+    if "random" not in stats:
+        raise KeyError(
+            f"{pair.name}'s stats have no random baseline; run: python -m sb3_odirl.experts random {pair.name}"
+        )
+    low, high = stats["random"][domain]["return_mean"], stats[domain]["return_mean"]
+    return (ret - low) / (high - low)
+
+
+def target_score(ret: float, env_id: str, oracle_returns: list[float]) -> float:
+    """In a target: 0 = the source expert executed there, 1 = the oracle's median final return (same budget)."""
+    import odirl_envs
+
+    pair = odirl_envs.pair_of(env_id)
+    low, high = odirl_envs.load_stats(pair.name)["target"]["return_mean"], float(np.median(oracle_returns))
+    return (ret - low) / (high - low)
+
+
+def _scores(ret: float, env_id: str, oracle_returns: list[float]) -> str:
+    import odirl_envs
+
+    text = f"{normalized_score(ret, env_id):.2f}"
+    if odirl_envs.pair_of(env_id).domain_of(env_id) == "target" and oracle_returns:
+        text += f" / {target_score(ret, env_id, oracle_returns):.2f}"
+    return text
+
+
 def rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
     """Markdown rows, one per (env id, label), seeds in order."""
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
@@ -33,7 +80,9 @@ def rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
         groups[(run.get("folder", ""), run["env_id"], run["label"])].append(run)
     out = [
         "| results | env | method | seeds | final reached ≥ "
-        f"{reached:g} | per seed: reached / final-step success / return at the end | reached at each evaluation |",
+        f"{reached:g} | per seed at the end: reached / final-step success / return (mazes), return (normalized: "
+        "random 0, expert 1 / in a target expert-in-target 0, oracle 1) "
+        "| reached (mazes) or return at each evaluation |",
         "|---|---|---|---|---|---|---|",
     ]
     for (folder, env_id, label), group in groups.items():
@@ -50,7 +99,11 @@ def rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
             )
         else:
             n_ok = "n/a"
-            per_seed = "; ".join(f"{r['seed']}: {f['return_mean']:.1f}" for r, f in zip(group, finals, strict=True))
+            oracle = [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+            per_seed = "; ".join(
+                f"{r['seed']}: {f['return_mean']:.1f} ({_scores(f['return_mean'], env_id, oracle)})"
+                for r, f in zip(group, finals, strict=True)
+            )
             curves = "; ".join(
                 f"{r['seed']}: " + " ".join(f"{h['return_mean']:.0f}" for h in r["history"]) for r in group
             )
