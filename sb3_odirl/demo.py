@@ -37,6 +37,8 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paper's form with the other DD estimators (not the paper's: issue #13, README "DD on the expert's data").
     "ODIRL (paper, replay DD)": ("odirl", {"dd_estimator": "replay"}),
     "ODIRL (paper, classifiers+support DD)": ("odirl", {"dd_estimator": "classifiers+support"}),
+    "ODIRL (expert_neg, replay DD)": ("odirl", {"correction": "expert_neg", "alpha": None, "dd_estimator": "replay"}),
+    "ODIRL (consistent, replay DD)": ("odirl", {"correction": "consistent", "alpha": None, "dd_estimator": "replay"}),
     # The oracle: PPO with the same settings on the target's ground-truth reward. How far the
     # generator gets in this budget when the reward is the task's own (no demonstrations).
     "PPO (ground truth)": ("ppo", {}),
