@@ -4,12 +4,14 @@ from sb3_odirl.baselines import AIRL, BC, GAIL
 from sb3_odirl.dynamics import DynamicsDifference
 from sb3_odirl.odirl import ODIRL, ODIRLTrainer, dd_logit_offsets
 from sb3_odirl.reward_env import LearnedRewardVecEnv, learned_reward_env
+from sb3_odirl.transfer import AIRLOnSource
 
 __all__ = [
     "AIRL",
     "BC",
     "GAIL",
     "ODIRL",
+    "AIRLOnSource",
     "DynamicsDifference",
     "LearnedRewardVecEnv",
     "ODIRLTrainer",

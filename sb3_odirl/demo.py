@@ -48,6 +48,10 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     # Behaviour cloning of the generator's policy (no env steps; its budget counts demonstration samples).
     "BC": ("bc", {}),
     "BC (target demonstrations)": ("bc", {"demonstrations": "target"}),
+    # The paper's "AIRL on source": AIRL in the source with ODIRL's source steps, its g(s) moved to a
+    # fresh PPO in the target; "(Nx)" with the pair's r times the updates per source transition.
+    "AIRL on source": ("airl_on_source", {}),
+    "AIRL on source (Nx)": ("airl_on_source", {"update_multiplier": "r"}),
 }
 #: What ``make demo`` runs: the baseline, the paper's form and the variant chosen on tuning seeds (README).
 DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
@@ -82,6 +86,7 @@ def train_and_evaluate(
 
     from sb3_odirl import AIRL, BC, GAIL, ODIRL
     from sb3_odirl.evaluation import evaluate
+    from sb3_odirl.transfer import AIRLOnSource
     from sb3_odirl.zoo_config import model_kwargs
 
     th.set_num_threads(1)
@@ -90,7 +95,7 @@ def train_and_evaluate(
     maze = pair_name in ("OdirlPointMaze", "OdirlPointMazeHardExploration")
     if exact_dd and env_id != HARD_MAZE_ID:
         raise ValueError(f"exact_dd replays transitions in {HARD_MAZE_ID} only, not in {env_id}.")
-    budget, policy, kwargs = model_kwargs(algo, env_id)
+    budget, policy, kwargs = model_kwargs("ppo" if algo == "airl_on_source" else algo, env_id)
     kwargs.update({k: v for k, v in method_overrides.items()})
     kwargs.update(overrides or {})
     if kwargs.get("alpha", 0) is None:
@@ -107,6 +112,21 @@ def train_and_evaluate(
     elif algo == "bc":
         model = BC(policy, env_id, seed=seed, **kwargs)
         per_round = model.batch_size
+    elif algo == "airl_on_source":  # the target generator is the PPO oracle's; the source AIRL is airl.yml's
+        pair = odirl_envs.pair_of(env_id)
+        multiplier = kwargs.pop("update_multiplier", 1)
+        ppo_kwargs = kwargs
+        per_round = ppo_kwargs["n_steps"] * ppo_kwargs.get("n_envs", 1)
+        source_steps = (budget // per_round * per_round) // pair.source_ratio  # what ODIRL takes for this budget
+        model = AIRLOnSource(
+            policy,
+            env_id,
+            source_steps=int(source_steps),
+            update_multiplier=pair.source_ratio if multiplier == "r" else int(multiplier),
+            airl_kwargs=model_kwargs("airl", pair.source_id)[2],
+            ppo_kwargs=ppo_kwargs,
+            seed=seed,
+        )
     else:
         model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[algo](policy, env_id, seed=seed, **kwargs)
         per_round = model.trainer.gen_train_timesteps
@@ -152,7 +172,7 @@ def train_and_evaluate(
         "history": history,
         "final": history[-1],
         "xy": result.xy,
-        "reward_grid": reward_grid(model) if maze and algo in ("airl", "odirl") else None,  # state-only g(s)
+        "reward_grid": reward_grid(model) if maze and algo in ("airl", "odirl", "airl_on_source") else None,  # g(s)
         "source_steps": getattr(model, "source_steps", 0),
         "replay_steps": getattr(model, "replay_steps", 0),  # target simulator steps of DD replays, not rollouts
         "wall_s": round(train_s, 1),

@@ -24,6 +24,9 @@ OdirlPointMazeHardExploration-target-v0: &discriminator
   n_disc_updates_per_round: 4
   disc_learning_rate: !!float 3e-4
 
+OdirlPointMazeHardExploration-source-v0:   # AIRL in the source ("AIRL on source")
+  <<: *discriminator
+
 OdirlHalfCheetah-target-v0:
   <<: *discriminator
 
