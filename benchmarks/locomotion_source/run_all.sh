@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Issue #12, step 2: settings under which adversarial imitation imitates in the locomotion SOURCES
+# (no dynamics shift). Candidates are tried on tuning seeds 100-101 only, through --set overrides;
+# the winner goes into zoo_configs (generator.yml / airl.yml), and only then run the report seeds:
+#   bash benchmarks/locomotion_source/run_all.sh tune HalfCheetah   # one worker per pair and core
+#   bash benchmarks/locomotion_source/run_all.sh tune Ant
+#   bash benchmarks/locomotion_source/run_all.sh report HalfCheetah # seeds 0-2 with the zoo_configs settings
+# Resumable: finished runs are skipped, a killed run continues from its last evaluation point.
+# Scores: python -m sb3_odirl.benchmark.table benchmarks/tuning/locomotion_source/* (random 0, expert 1).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+PY=.venv/bin/python
+PAIR=${2:?HalfCheetah or Ant}
+ENV=Odirl${PAIR}-source-v0
+N=${N:-3000000}   # tuning budget per run (the issue allows up to 5M)
+compare() { "$PY" -m sb3_odirl.benchmark.compare --env "$ENV" --evals 10 --episodes 5 "$@"; }
+# Candidate "imitation_tuned": imitation's tuned_hps for seals HalfCheetah / Ant (README, design
+# notes: figures, not code), with the normalization its recipes use (normalize_reward_output,
+# normalize_policy_features; the reward net's input RunningNorm is on by default).
+case "$PAIR" in
+  HalfCheetah)
+    GEN=(n_envs=8 n_steps=1024 batch_size=64 n_epochs=5 learning_rate=4.7e-4 gamma=0.95 gae_lambda=0.95
+         clip_range=0.1 ent_coef=5.5e-4 vf_coef=0.11 max_grad_norm=0.8 "policy_kwargs={net_arch: [32, 32]}")
+    DISC=(demo_batch_size=2048 gen_replay_buffer_capacity=512 n_disc_updates_per_round=16)
+    ;;
+  Ant)
+    GEN=(n_envs=8 n_steps=1024 batch_size=16 n_epochs=10 learning_rate=3.2e-5 gamma=0.995 gae_lambda=0.8
+         clip_range=0.3 "policy_kwargs={net_arch: [64, 64]}")
+    DISC=(demo_batch_size=8192 gen_replay_buffer_capacity=8192 n_disc_updates_per_round=16)
+    ;;
+  *) echo "unknown pair $PAIR" >&2; exit 2 ;;
+esac
+NORM=(normalize_reward_output=true normalize_policy_features=true)
+case "${1:?tune or report}" in
+  tune)
+    out=benchmarks/tuning/locomotion_source/${PAIR}_imitation_tuned
+    compare --seeds 100,101 -n "$N" --methods AIRL GAIL --out "$out" --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}"
+    compare --seeds 100,101 -n "$N" --methods "PPO (ground truth)" --out "$out" --set "${GEN[@]}"
+    ;;
+  report)
+    compare --seeds 0,1,2 --methods AIRL GAIL "PPO (ground truth)" --out "benchmarks/locomotion_source/${PAIR}"
+    ;;
+esac
