@@ -1,0 +1,46 @@
+"""Learning-curve figures from benchmark runs: the statistics drawn are the runs' own."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sb3_odirl.benchmark.figures import curves, draw_curves, main
+
+ENV = "OdirlPointMaze-target-v1"
+
+
+def run(label, seed, values, steps=(100, 200, 300)):
+    history = [{"target_steps": s, "return_mean": v, "reached_rate": 0.0} for s, v in zip(steps, values, strict=True)]
+    return {"label": label, "env_id": ENV, "seed": seed, "history": history, "final": history[-1]}
+
+
+def test_curves_are_the_mean_and_the_range_over_seeds():
+    runs = [run("AIRL", 0, [1.0, 2.0, 3.0]), run("AIRL", 1, [3.0, 2.0, 7.0]), run("GAIL", 0, [5.0, 5.0, 5.0])]
+    c = curves(runs, "return_mean")
+    np.testing.assert_array_equal(c["AIRL"]["steps"], [100, 200, 300])
+    np.testing.assert_array_equal(c["AIRL"]["mean"], [2.0, 2.0, 5.0])
+    np.testing.assert_array_equal(c["AIRL"]["low"], [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(c["AIRL"]["high"], [3.0, 2.0, 7.0])
+    assert int(c["AIRL"]["n"]) == 2 and int(c["GAIL"]["n"]) == 1
+    with pytest.raises(ValueError, match="different target steps"):
+        curves([*runs, run("AIRL", 2, [1.0, 1.0], steps=(100, 200))], "return_mean")
+
+
+def test_the_figure_is_written_and_refuses_mixed_envs(tmp_path):
+    runs = [run("AIRL", 0, [-110.0, -108.0, -107.0]), run("PPO (ground truth)", 0, [-107.0, -107.0, -106.0])]
+    runs.append(run("BC", 0, [-120.0], steps=(0,)))  # no target steps: drawn as a level
+    draw_curves(runs, "return_mean", tmp_path / "f.png")
+    assert (tmp_path / "f.png").stat().st_size > 10_000
+    other = {**run("AIRL", 1, [0.0, 0.0, 0.0]), "env_id": "OdirlAnt-target-v0"}
+    with pytest.raises(ValueError, match="One figure per env"):
+        draw_curves([*runs, other], "return_mean", tmp_path / "g.png")
+
+
+def test_command_line_reads_the_run_files(tmp_path):
+    import json
+
+    for seed in (0, 1):
+        (tmp_path / f"AIRL_seed{seed}.json").write_text(json.dumps(run("AIRL", seed, [1.0, 2.0, 3.0])))
+    main([str(tmp_path), "--metric", "reached_rate", "--out", str(tmp_path / "c.png")])
+    assert (tmp_path / "c.png").is_file()
