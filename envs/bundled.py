@@ -6,7 +6,7 @@ Each pair's folder ``odirl_envs/data/<pair>/`` holds:
 - ``demonstrations/``: its source-domain episodes in imitation's format;
 - ``stats.json``: counts, returns, success rates in source and target, and provenance.
 
-Regenerate with ``python -m sb3_odirl.experts bundle <pair>`` (see README, "Experts").
+Regenerate with ``python -m sb3_odirl.experts bundle <pair>`` (see docs/experts.md).
 """
 
 from __future__ import annotations

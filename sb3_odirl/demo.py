@@ -34,7 +34,7 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "ODIRL (paper)": ("odirl", {}),
     "ODIRL (consistent)": ("odirl", {"correction": "consistent", "alpha": None}),  # alpha: the variant's default
     "ODIRL (expert_neg)": ("odirl", {"correction": "expert_neg", "alpha": None}),
-    # The paper's form with the other DD estimators (not the paper's: issue #13, README "DD on the expert's data").
+    # The paper's form with the other DD estimators (not the paper's: issue #13, docs/dd-estimators.md).
     "ODIRL (paper, replay DD)": ("odirl", {"dd_estimator": "replay"}),
     "ODIRL (paper, classifiers+support DD)": ("odirl", {"dd_estimator": "classifiers+support"}),
     "ODIRL (expert_neg, replay DD)": ("odirl", {"correction": "expert_neg", "alpha": None, "dd_estimator": "replay"}),

@@ -70,7 +70,7 @@ def dd_logit_offsets(
     - ``"expert_neg"``: expert ``-alpha*clip(DD)``, generator 0.
 
     Not the paper's: the two variants, offered because the faithful form pushes ``f`` *up*
-    wherever ``DD < 0`` (expert transitions the target forbids); see README, "Design notes".
+    wherever ``DD < 0`` (expert transitions the target forbids); see docs/design-notes.md.
 
     :param dd_expert: DD of the expert samples, shape (B,).
     :param dd_gen: DD of the generator samples, shape (B,).

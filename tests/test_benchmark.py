@@ -159,6 +159,11 @@ def test_results_table_counts_the_seeds_that_reach_the_goal(tmp_path):
     table = rows(load_runs([str(tmp_path)]))
     assert len(table) == 3
     assert "| 0,1,2 | 2 of 3 |" in table[2] and "1: 0.50 / 0.50 / -10.0" in table[2]
+    from sb3_odirl.benchmark.table import compact_rows
+
+    assert (
+        compact_rows(load_runs([str(tmp_path)]))[2] == "| AIRL | E | 3 | 2 of 3 | -10.0 (-20.0 to -0.0) |"
+    )  # -10 * 0 is -0.0
 
 
 def test_game_diagnostics_record_both_terms_of_the_logit(tmp_path):

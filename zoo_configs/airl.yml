@@ -3,7 +3,7 @@
 # env id. `inherit: generator` takes generator.yml's entry (PPO, budget); ODIRL's and
 # GAIL's entries inherit these in turn, so all share generator and discriminator.
 
-# The paper's maze. Tuned on seeds 100-102 (README, "Results: the paper's maze"): 16
+# The paper's maze. Tuned on seeds 100-102 (docs/results-paper-maze.md): 16
 # discriminator updates of 256 + 256 samples per round (4 of 1024 never separated the
 # generator's samples), and the generator starts from behaviour cloning of the
 # demonstrations (500k samples, ~33 passes), without which the policy saturates its

@@ -3,7 +3,7 @@
 # these with `inherit: generator`. Not an algorithm of its own; keyed by env id.
 
 # The paper's maze (OdirlPointMaze v1). One generator for every method and both domains.
-# Tuned on seeds 100-102 (README, "Results: the paper's maze"): log_std_init -1 keeps the
+# Tuned on seeds 100-102 (docs/results-paper-maze.md): log_std_init -1 keeps the
 # policy's -log pi from swamping f in AIRL's logit (at std 1 the discriminator never
 # separates the generator's samples); for the adversarial methods the log-std is then
 # cloned from the demonstrations anyway (airl.yml's bc_pretrain_samples).

@@ -1,7 +1,7 @@
 # SAC experts, trained in each pair's SOURCE domain (the paper: "The expert policy
 # is trained with SAC performed on the source domain"). rl-zoo format, keyed by env id.
 # Budgets are sized for 2 CPU cores (about 60 SAC steps/s with train_freq 1):
-# see README "Experts" for the measured returns and wall times.
+# see docs/experts.md for the measured returns and wall times.
 
 OdirlPointMazeHardExploration-source-v0:
   n_timesteps: !!float 6e4

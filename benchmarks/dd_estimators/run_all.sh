@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=.venv/bin/python
 METHODS=("ODIRL (paper, replay DD)" "ODIRL (paper, classifiers+support DD)")
-# The variants with the replay DD (not the paper's corrections; README "DD on the expert's data").
+# The variants with the replay DD (not the paper's corrections; docs/dd-estimators.md).
 VARIANTS=("ODIRL (expert_neg, replay DD)" "ODIRL (consistent, replay DD)")
 compare() { "$PY" -m sb3_odirl.benchmark.compare --evals 4 --episodes 20 "$@"; }
 case "${1:?paper_maze or summary}" in

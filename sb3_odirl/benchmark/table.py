@@ -113,13 +113,39 @@ def rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
     return out
 
 
+def compact_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
+    """One short markdown row per (env id, label): seeds, goal count (mazes), final return median and range."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        groups[(run["env_id"], run["label"])].append(run)
+    out = [
+        f"| method | env | seeds | final reached ≥ {reached:g} | final return: median (min to max) |",
+        "|---|---|---|---|---|",
+    ]
+    for (env_id, label), group in groups.items():
+        finals = [r["final"] for r in sorted(group, key=lambda r: r["seed"])]
+        returns = np.array([f["return_mean"] for f in finals])
+        ok = (
+            f"{sum(f['reached_rate'] >= reached for f in finals)} of {len(finals)}"
+            if "reached_rate" in finals[0]
+            else "n/a"
+        )
+        out.append(
+            f"| {label} | {env_id} | {len(finals)} | {ok} | "
+            f"{np.median(returns):.1f} ({returns.min():.1f} to {returns.max():.1f}) |"
+        )
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line; see the module docstring."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.table", description=__doc__)
     parser.add_argument("folders", nargs="+")
     parser.add_argument("--reached", type=float, default=0.9, help="a seed counts when its final reached_rate >= this")
+    parser.add_argument("--compact", action="store_true", help="one short row per method (the README's table)")
     args = parser.parse_args(argv)
-    print("\n".join(rows(load_runs(args.folders), args.reached)))
+    make = compact_rows if args.compact else rows
+    print("\n".join(make(load_runs(args.folders), args.reached)))
 
 
 if __name__ == "__main__":
