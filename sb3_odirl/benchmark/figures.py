@@ -74,7 +74,7 @@ def draw_curves(runs: list[dict[str, Any]], metric: str, path: str | pathlib.Pat
         ax.axhline(expert[metric], color="black", ls="--", lw=1.2, label="expert (source) in target")
     ax.set_xlabel("target steps")
     ax.set_ylabel(metric.replace("_", " "))
-    ax.set_title(title or f"{env_id}: mean over seeds, min-max shaded")
+    ax.set_title(title or f"{env_id}: mean over seeds, min-max shaded", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     path = pathlib.Path(path)
