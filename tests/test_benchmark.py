@@ -159,7 +159,11 @@ def test_results_table_counts_the_seeds_that_reach_the_goal(tmp_path):
     table = rows(load_runs([str(tmp_path)]))
     assert len(table) == 3
     assert "| 0,1,2 | 2 of 3 |" in table[2] and "1: 0.50 / 0.50 / -10.0" in table[2]
-    from sb3_odirl.benchmark.table import compact_rows
+    from sb3_odirl.benchmark.table import compact_rows, dd_rows
+
+    dd = {"dd_infeasible_auc": 0.25, "dd_infeasible_mean": -1.0, "dd_feasible_mean": 0.5, "expert_support": None}
+    with_dd = [{**run(0, 1.0), "label": "ODIRL (paper)", "dd": dd}, {**run(1, 1.0), "dd": {}}]
+    assert dd_rows(with_dd)[2:] == ["| ODIRL (paper) | E | 0: 0.25 / -1.00 / +0.50 / - |"]  # runs without DD left out
 
     assert (
         compact_rows(load_runs([str(tmp_path)]))[2] == "| AIRL | E | 3 | 2 of 3 | -10.0 (-20.0 to -0.0) |"

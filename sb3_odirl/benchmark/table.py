@@ -137,15 +137,47 @@ def compact_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
     return out
 
 
+def dd_rows(runs: list[dict[str, Any]]) -> list[str]:
+    """Per ODIRL run (one row per method): DD against the target's replays, seed by seed.
+
+    AUC of DD for ranking the demonstration transitions the target forbids below the rest
+    (1 right, 0.5 blind, below 0.5 the wrong way round), mean DD on the forbidden and on the
+    allowed ones, and the classifiers' support on the expert's (s, a) ("-" where none is kept).
+    """
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        if run.get("dd") and "dd_infeasible_auc" in run["dd"]:
+            groups[(run["env_id"], run["label"])].append(run)
+    out = [
+        "| method | env | per seed: AUC / DD forbidden / DD allowed (nats) / support |",
+        "|---|---|---|",
+    ]
+    for (env_id, label), group in groups.items():
+
+        def cell(run: dict[str, Any]) -> str:
+            d = run["dd"]
+            support = "-" if d.get("expert_support") is None else f"{d['expert_support']:.2f}"
+            return (
+                f"{run['seed']}: {d['dd_infeasible_auc']:.2f} / {d['dd_infeasible_mean']:+.2f} / "
+                f"{d['dd_feasible_mean']:+.2f} / {support}"
+            )
+
+        out.append(
+            f"| {label} | {env_id} | " + "; ".join(cell(r) for r in sorted(group, key=lambda r: r["seed"])) + " |"
+        )
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line; see the module docstring."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.table", description=__doc__)
     parser.add_argument("folders", nargs="+")
     parser.add_argument("--reached", type=float, default=0.9, help="a seed counts when its final reached_rate >= this")
     parser.add_argument("--compact", action="store_true", help="one short row per method (the README's table)")
+    parser.add_argument("--dd", action="store_true", help="DD against the target's replays, per ODIRL run")
     args = parser.parse_args(argv)
-    make = compact_rows if args.compact else rows
-    print("\n".join(make(load_runs(args.folders), args.reached)))
+    runs = load_runs(args.folders)
+    print("\n".join(dd_rows(runs) if args.dd else (compact_rows if args.compact else rows)(runs, args.reached)))
 
 
 if __name__ == "__main__":
