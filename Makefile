@@ -23,7 +23,7 @@ $(STAMP): setup.cfg pyproject.toml constraints.txt
 test: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS) tests
 
-# AIRL vs ODIRL (paper's form and a variant) on OdirlPointMaze; table + runs/demo/*.png.
+# AIRL vs ODIRL (the paper's form) on the paper's maze (OdirlPointMaze v1); table + runs/demo/*.png.
 demo: $(STAMP)
 	$(PY) -m sb3_odirl.demo
 

@@ -1,6 +1,6 @@
 """``make demo``: AIRL and ODIRL side by side on OdirlPointMaze, the paper's Figure 3.
 
-Trains plain AIRL, ODIRL in the paper's form and ODIRL with a variant correction,
+Trains plain AIRL and ODIRL in the paper's form (``--methods`` adds any benchmark method)
 from the bundled demonstrations, with the same seed and target budget (their
 settings: ``zoo_configs/airl.yml`` and ``zoo_configs/odirl.yml``), evaluates each in
 the target at several points of training, prints a table beside the expert executed
@@ -53,8 +53,8 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "AIRL on source": ("airl_on_source", {}),
     "AIRL on source (Nx)": ("airl_on_source", {"update_multiplier": "r"}),
 }
-#: What ``make demo`` runs: the baseline, the paper's form and the variant chosen on tuning seeds (README).
-DEMO_METHODS = ("AIRL", "ODIRL (paper)", "ODIRL (consistent)")
+#: What ``make demo`` runs: the baseline and the paper's form, one per core (``--methods`` adds others).
+DEMO_METHODS = ("AIRL", "ODIRL (paper)")
 
 
 def train_and_evaluate(
