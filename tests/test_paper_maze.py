@@ -122,10 +122,21 @@ def test_replay_gives_a_feasible_transition_back_and_flags_the_opening(make_env)
     assert np.all((xs > pm.WALL_END_X["source"]) & (xs < pm.WALL_END_X["target"] + 0.05))
 
 
-def test_construction_leaves_no_temp_files(make_env):
-    before = set(os.listdir(tempfile.gettempdir()))
+def test_construction_leaves_no_temp_files(make_env, monkeypatch):
+    # Record the files this construction writes (watching the whole temp folder would also see
+    # other processes' mazes being built at the same moment), then check they are gone.
+    written = []
+    named = tempfile.NamedTemporaryFile
+
+    def recording(*args, **kwargs):
+        f = named(*args, **kwargs)
+        written.append(f.name)
+        return f
+
+    monkeypatch.setattr(pm.tempfile, "NamedTemporaryFile", recording)
     make_env(IDS[1]).reset(seed=0)
-    assert not {f for f in set(os.listdir(tempfile.gettempdir())) - before if f.startswith("odirl_maze_")}
+    assert len(written) == 1 and os.path.basename(written[0]).startswith("odirl_maze_")
+    assert not os.path.exists(written[0])
 
 
 def test_bundled_demonstrations_and_experts_match_their_stats():
