@@ -60,7 +60,7 @@ def draw_curves(runs: list[dict[str, Any]], metric: str, path: str | pathlib.Pat
     (env_id,) = env_ids
     data = curves(runs, metric)
     fig, ax = plt.subplots(figsize=(10, 4.5))
-    colors = iter(plt.rcParams["axes.prop_cycle"].by_key()["color"] * 3)
+    colors = iter(plt.get_cmap("tab20").colors * 2)  # one color per method, for up to 20 methods
     for label, c in sorted(data.items()):
         color = next(colors)
         name = f"{label} ({int(c['n'])} seeds)"
