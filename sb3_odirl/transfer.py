@@ -22,7 +22,6 @@ import numpy as np
 from stable_baselines3 import PPO
 
 import odirl_envs
-from sb3_odirl.adversarial import _saved_num_timesteps
 from sb3_odirl.baselines import AIRL
 from sb3_odirl.reward_env import learned_reward_env
 from sb3_odirl.validation import check_number, check_seed
@@ -133,11 +132,16 @@ class AIRLOnSource:
         )
         self.source_airl.learn(rounds * per_round)
 
+    def _generator_env(self) -> Any:
+        """The target envs, rewarded by the source AIRL's frozen reward."""
+        n_envs = int(self.ppo_kwargs.get("n_envs", 1))
+        return learned_reward_env(self.source_airl, self.env_id, shaped=self.shaped, n_envs=n_envs, seed=self.seed)
+
     def _make_generator(self) -> PPO:
-        kwargs = dict(self.ppo_kwargs)
-        n_envs = int(kwargs.pop("n_envs", 1))
-        venv = learned_reward_env(self.source_airl, self.env_id, shaped=self.shaped, n_envs=n_envs, seed=self.seed)
-        return PPO(self.policy_name, venv, seed=self.seed, verbose=self.verbose, device=self.device, **kwargs)
+        kwargs = {k: v for k, v in self.ppo_kwargs.items() if k != "n_envs"}
+        return PPO(
+            self.policy_name, self._generator_env(), seed=self.seed, verbose=self.verbose, device=self.device, **kwargs
+        )
 
     def learn(self, total_timesteps: int, callback: Any = None, progress_bar: bool = False) -> AIRLOnSource:
         """Train (the source AIRL first, once), then the target generator for ``total_timesteps``; return self."""
@@ -229,7 +233,5 @@ class AIRLOnSource:
             source = pathlib.Path(folder) / "source_airl.zip"
             source.write_bytes(members["source_airl.zip"])
             model.source_airl = AIRL.load(source, device=device)
-        model.generator = model._make_generator()
-        model.generator.set_parameters(io.BytesIO(members["generator.zip"]), device=device)
-        model.generator.num_timesteps = _saved_num_timesteps(zipfile.ZipFile(io.BytesIO(members["generator.zip"])))
+        model.generator = PPO.load(io.BytesIO(members["generator.zip"]), env=model._generator_env(), device=device)
         return model
