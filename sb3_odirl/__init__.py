@@ -1,6 +1,7 @@
 """sb3-odirl: ODIRL (Off-Dynamics Inverse Reinforcement Learning from Hetero-Domain) for Stable-Baselines3."""
 
 from sb3_odirl.baselines import AIRL, BC, GAIL
+from sb3_odirl.dynail import DYNAIL
 from sb3_odirl.dynamics import DynamicsDifference
 from sb3_odirl.odirl import ODIRL, ODIRLTrainer, dd_logit_offsets
 from sb3_odirl.reward_env import LearnedRewardVecEnv, learned_reward_env
@@ -9,6 +10,7 @@ from sb3_odirl.transfer import AIRLOnSource
 __all__ = [
     "AIRL",
     "BC",
+    "DYNAIL",
     "GAIL",
     "ODIRL",
     "AIRLOnSource",

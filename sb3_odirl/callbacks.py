@@ -111,7 +111,7 @@ class SourceRolloutCallback(BaseCallback):
     paper's ``r``). The source env keeps its episode across calls. Once
     ``source_budget`` source steps are spent, no more are taken.
 
-    :param source_env: the source domain, as a VecEnv with one env.
+    :param source_env: the source domain, as a VecEnv with one env; None with ``source_budget=0``.
     :param dynamics: the estimator whose source buffer is filled.
     :param source_ratio: target steps per source step (the paper's ``r``; >= 1).
     :param source_budget: the most source steps ever taken; None for no cap.
@@ -123,14 +123,18 @@ class SourceRolloutCallback(BaseCallback):
 
     def __init__(
         self,
-        source_env: VecEnv,
+        source_env: VecEnv | None,
         dynamics: DynamicsDifference,
         source_ratio: float,
         source_budget: int | None = None,
         seed: int | None = None,
     ) -> None:
         super().__init__()
-        if source_env.num_envs != 1:
+        if source_env is None and source_budget != 0:
+            raise ValueError(
+                f"source_env=None takes no source steps, so it needs source_budget=0, got {source_budget}."
+            )
+        if source_env is not None and source_env.num_envs != 1:
             raise ValueError(
                 f"source_env must hold one env (source steps are counted one by one), got {source_env.num_envs}."
             )

@@ -39,6 +39,8 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "ODIRL (paper, classifiers+support DD)": ("odirl", {"dd_estimator": "classifiers+support"}),
     "ODIRL (expert_neg, replay DD)": ("odirl", {"correction": "expert_neg", "alpha": None, "dd_estimator": "replay"}),
     "ODIRL (consistent, replay DD)": ("odirl", {"correction": "consistent", "alpha": None, "dd_estimator": "replay"}),
+    # The closest published peer (sb3_odirl/dynail.py): eta * clip(DD) on every logit, no source rollouts.
+    "DYNAIL": ("dynail", {}),
     # The oracle: PPO with the same settings on the target's ground-truth reward. How far the
     # generator gets in this budget when the reward is the task's own (no demonstrations).
     "PPO (ground truth)": ("ppo", {}),
@@ -84,7 +86,7 @@ def train_and_evaluate(
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_odirl import AIRL, BC, GAIL, ODIRL
+    from sb3_odirl import AIRL, BC, DYNAIL, GAIL, ODIRL
     from sb3_odirl.evaluation import evaluate
     from sb3_odirl.transfer import AIRLOnSource
     from sb3_odirl.zoo_config import model_kwargs
@@ -128,7 +130,9 @@ def train_and_evaluate(
             seed=seed,
         )
     else:
-        model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[algo](policy, env_id, seed=seed, **kwargs)
+        model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL}[algo](
+            policy, env_id, seed=seed, **kwargs
+        )
         per_round = model.trainer.gen_train_timesteps
     rounds = budget // per_round
     points = sorted({max(1, round(rounds * (i + 1) / n_evals)) for i in range(n_evals)})
@@ -172,7 +176,9 @@ def train_and_evaluate(
         "history": history,
         "final": history[-1],
         "xy": result.xy,
-        "reward_grid": reward_grid(model) if maze and algo in ("airl", "odirl", "airl_on_source") else None,  # g(s)
+        "reward_grid": reward_grid(model)
+        if maze and algo in ("airl", "odirl", "dynail", "airl_on_source")
+        else None,  # g(s)
         "source_steps": getattr(model, "source_steps", 0),
         "replay_steps": getattr(model, "replay_steps", 0),  # target simulator steps of DD replays, not rollouts
         "wall_s": round(train_s, 1),

@@ -95,7 +95,8 @@ class ODIRLTrainer(AIRL):
     :param venv: the *target* domain the generator trains in.
     :param gen_algo: the generator (PPO or SAC, stochastic as AIRL needs).
     :param reward_net: AIRL's shaped reward net ``f = g + gamma h(s') - h(s)``.
-    :param source_venv: the *source* domain, one env, for the sparse source rollouts.
+    :param source_venv: the *source* domain, one env, for the sparse source rollouts; None
+        with ``source_budget=0`` for a trainer that takes none (DYNAIL).
     :param dynamics: the DD estimator (its buffers are filled here).
     :param alpha: scale of DD in the logits (the paper's code: 100).
     :param correction: how DD enters the logits; see :func:`dd_logit_offsets`.
@@ -127,7 +128,7 @@ class ODIRLTrainer(AIRL):
         venv: VecEnv,
         gen_algo: Any,
         reward_net: Any,
-        source_venv: VecEnv,
+        source_venv: VecEnv | None,
         dynamics: DynamicsDifference,
         alpha: float = 100.0,
         correction: Correction = "paper",
@@ -291,21 +292,21 @@ class ODIRLTrainer(AIRL):
 
     def _offsets(self, expert: Mapping, gen: Mapping) -> tuple[th.Tensor, th.Tensor]:
         device = self.reward_train.device
-        n = len(expert["obs"])
         if not self.dd_active:
-            return th.zeros(n, device=device), th.zeros(len(gen["obs"]), device=device)  # exactly AIRL
-
-        def dd(samples: Mapping, estimate: Any = self.dynamics.dd) -> th.Tensor:
-            arrays = (
-                np.asarray(samples[k].cpu() if th.is_tensor(samples[k]) else samples[k])
-                for k in ("obs", "acts", "next_obs")
-            )
-            return th.as_tensor(estimate(*arrays), dtype=th.float32, device=device)
-
+            return th.zeros(len(expert["obs"]), device=device), th.zeros(len(gen["obs"]), device=device)  # AIRL
         # DD of the generator samples only where the correction puts it on their logits.
         uses_gen = self.correction in USES_GENERATOR_DD
-        dd_gen = dd(gen, self.dynamics.generator_dd) if uses_gen else th.zeros(len(gen["obs"]), device=device)
-        return dd_logit_offsets(dd(expert), dd_gen, self.alpha, self.correction, self.dd_clip)
+        dd_gen = self._dd(gen, self.dynamics.generator_dd) if uses_gen else th.zeros(len(gen["obs"]), device=device)
+        return dd_logit_offsets(self._dd(expert), dd_gen, self.alpha, self.correction, self.dd_clip)
+
+    def _dd(self, samples: Mapping, estimate: Any = None) -> th.Tensor:
+        """DD (``estimate``, default ``dynamics.dd``) of a batch's raw (s, a, s'), on the reward net's device."""
+        arrays = (
+            np.asarray(samples[k].cpu() if th.is_tensor(samples[k]) else samples[k])
+            for k in ("obs", "acts", "next_obs")
+        )
+        dd = (estimate or self.dynamics.dd)(*arrays)
+        return th.as_tensor(dd, dtype=th.float32, device=self.reward_train.device)
 
     def logits_expert_is_high(
         self,

@@ -20,11 +20,12 @@ import yaml
 from stable_baselines3 import PPO
 
 from sb3_odirl.baselines import AIRL, GAIL
+from sb3_odirl.dynail import DYNAIL
 from sb3_odirl.odirl import CORRECTIONS, ODIRL
 from sb3_odirl.zoo_config import INHERIT_KEY, config_path, load_hyperparams
 
 #: Our algorithms, by zoo name.
-OUR_ALGOS: dict[str, type] = {"odirl": ODIRL, "airl": AIRL, "gail": GAIL}
+OUR_ALGOS: dict[str, type] = {"odirl": ODIRL, "airl": AIRL, "gail": GAIL, "dynail": DYNAIL}
 #: Keys rl_zoo3's ExperimentManager consumes itself (exp_manager._preprocess_hyperparams).
 ZOO_KEYS = frozenset(
     {
@@ -117,8 +118,15 @@ def sample_odirl_params(trial: Any, n_actions: int, n_envs: int, additional_args
     return params
 
 
+def sample_dynail_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Optuna sampler for DYNAIL: AIRL's, plus eta (its scripts: 64 and 256)."""
+    params = sample_adversarial_params(trial, n_actions, n_envs, additional_args)
+    params["eta"] = trial.suggest_float("eta", 0.01, 512.0, log=True)
+    return params
+
+
 def register() -> None:
-    """Make odirl, airl and gail zoo algorithms, with their Optuna samplers (idempotent)."""
+    """Make odirl, airl, gail and dynail zoo algorithms, with their Optuna samplers (idempotent)."""
     import rl_zoo3
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
@@ -127,6 +135,7 @@ def register() -> None:
     HYPERPARAMS_SAMPLER["odirl"] = sample_odirl_params
     HYPERPARAMS_SAMPLER["airl"] = sample_adversarial_params
     HYPERPARAMS_SAMPLER["gail"] = sample_adversarial_params
+    HYPERPARAMS_SAMPLER["dynail"] = sample_dynail_params
 
 
 def _arg(argv: list[str], *names: str) -> str | None:

@@ -52,6 +52,25 @@ def record_disc_losses(model) -> list[float]:
     return losses
 
 
+def logit_changes(trainer):
+    """For each discriminator minibatch of one fresh batch: the trainer's logits minus imitation AIRL's.
+
+    Yields ``(change, expert samples, generator samples, n expert rows, logits args)``; the
+    labels are checked to be expert rows first.
+    """
+    gen = trainer._gen_replay_buffer.sample(trainer.demo_batch_size)
+    gen = {"obs": gen.obs, "acts": gen.acts, "next_obs": gen.next_obs, "dones": gen.dones}
+    expert = trainer._next_expert_batch()
+    n = trainer.demo_batch_size
+    for batch in trainer._make_disc_train_batches(gen_samples=gen, expert_samples=expert):
+        assert batch["labels_expert_is_one"][:n].all() and not batch["labels_expert_is_one"][n:].any()
+        args = (batch["state"], batch["action"], batch["next_state"], batch["done"], batch["log_policy_act_prob"])
+        with th.no_grad(), networks.evaluating(trainer._reward_net):  # RunningNorm must not move between calls
+            logits = trainer.logits_expert_is_high(*args)
+            airl = ImitationAIRL.logits_expert_is_high(trainer, *args)
+        yield (logits - airl).numpy(), expert, gen, n, args
+
+
 def test_alpha_zero_is_exactly_imitation_airl(maze_demos):
     airl = AIRL("MlpPolicy", MAZE, maze_demos, seed=3, **TINY)
     assert type(airl.trainer) is ImitationAIRL
@@ -119,16 +138,8 @@ def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_say
 
     model.dynamics.dd = fixed_dd
     assert trainer.dd_active
-    gen = trainer._gen_replay_buffer.sample(trainer.demo_batch_size)
-    gen = {"obs": gen.obs, "acts": gen.acts, "next_obs": gen.next_obs, "dones": gen.dones}
-    expert = trainer._next_expert_batch()
-    n = trainer.demo_batch_size
-    for batch in trainer._make_disc_train_batches(gen_samples=gen, expert_samples=expert):
-        args = (batch["state"], batch["action"], batch["next_state"], batch["done"], batch["log_policy_act_prob"])
-        with th.no_grad(), networks.evaluating(trainer.reward_train):  # RunningNorm must not move between calls
-            logits = trainer.logits_expert_is_high(*args)
-            airl = ImitationAIRL.logits_expert_is_high(trainer, *args)
-        change = (logits - airl).numpy()
+    for change, expert, gen, n, batch_args in logit_changes(trainer):
+        args = batch_args  # the last minibatch's, for the check below
         dd_e = fixed_dd(np.asarray(expert["obs"]), None, None)
         dd_g = fixed_dd(gen["obs"], None, None)
         if correction == "paper":
@@ -139,7 +150,6 @@ def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_say
             expected_e, expected_g = -alpha * np.clip(dd_e, -clip, clip), np.zeros(n)
         np.testing.assert_allclose(change[:n], expected_e, rtol=1e-5, atol=1e-4)
         np.testing.assert_allclose(change[n:], expected_g, rtol=1e-5, atol=1e-4)
-        assert batch["labels_expert_is_one"][:n].all() and not batch["labels_expert_is_one"][n:].any()
     # Outside a discriminator step the logits are AIRL's.
     with th.no_grad(), networks.evaluating(trainer.reward_train):
         th.testing.assert_close(
