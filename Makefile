@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # Tests are small; two workers match the 2-core reference machine.
 PYTEST_ARGS ?= -n 2
 
-.PHONY: install test lint format clean demo bench-speed
+.PHONY: install test lint format clean demo bench bench-speed
 
 install: $(STAMP)
 
@@ -26,6 +26,13 @@ test: $(STAMP)
 # AIRL vs ODIRL (the paper's form) on the paper's maze (OdirlPointMaze v1); table + runs/demo/*.png.
 demo: $(STAMP)
 	$(PY) -m sb3_odirl.demo
+
+# A subset of the paper's comparison on its maze (python -m sb3_odirl.benchmark OdirlPointMaze runs all
+# of it): the upper reference, AIRL, ODIRL (paper), DYNAIL and ODIRL with the replay DD on seeds 0-1,
+# two runs at a time, resumable; results in runs/bench/, then the table. About 35 min on 2 cores.
+BENCH_METHODS ?= "AIRL (target demonstrations)" AIRL "ODIRL (paper)" DYNAIL "ODIRL (paper, replay DD)"
+bench: $(STAMP)
+	$(PY) -m sb3_odirl.benchmark OdirlPointMaze --root runs/bench --seeds 0,1 --methods $(BENCH_METHODS)
 
 # Wall time per target step of PPO, AIRL and ODIRL on every pair; writes benchmarks/speed.json.
 bench-speed: $(STAMP)

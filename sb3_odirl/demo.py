@@ -39,6 +39,9 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "ODIRL (paper, classifiers+support DD)": ("odirl", {"dd_estimator": "classifiers+support"}),
     "ODIRL (expert_neg, replay DD)": ("odirl", {"correction": "expert_neg", "alpha": None, "dd_estimator": "replay"}),
     "ODIRL (consistent, replay DD)": ("odirl", {"correction": "consistent", "alpha": None, "dd_estimator": "replay"}),
+    # The alpha ablation (the paper's Fig. 6; alpha 0 is AIRL, 100 is "ODIRL (paper)"): sb3_odirl/benchmark/ablation.py.
+    "ODIRL (paper, alpha 1)": ("odirl", {"alpha": 1.0}),
+    "ODIRL (paper, alpha 10)": ("odirl", {"alpha": 10.0}),
     # The closest published peer (sb3_odirl/dynail.py): eta * clip(DD) on every logit, no source rollouts.
     "DYNAIL": ("dynail", {}),
     # The oracle: PPO with the same settings on the target's ground-truth reward. How far the

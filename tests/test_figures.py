@@ -44,3 +44,31 @@ def test_command_line_reads_the_run_files(tmp_path):
         (tmp_path / f"AIRL_seed{seed}.json").write_text(json.dumps(run("AIRL", seed, [1.0, 2.0, 3.0])))
     main([str(tmp_path), "--metric", "reached_rate", "--out", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").is_file()
+
+
+def test_alpha_ablation_reads_each_alphas_runs_and_replays_its_saved_models(tmp_path):
+    import json
+
+    from sb3_odirl import ODIRL
+    from sb3_odirl.benchmark.ablation import collect, draw, model_path
+
+    folder, models = tmp_path / "paper_maze_alpha", tmp_path / "models"
+    tiny = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)
+    model = ODIRL("MlpPolicy", ENV, seed=0, alpha=10.0, policy_kwargs=dict(net_arch=[8]), **tiny)
+    path = model_path(models, folder, "ODIRL (paper, alpha 10)", 3)
+    path.parent.mkdir(parents=True)
+    model.save(path)
+    folder.mkdir()
+    for seed, reached in ((3, 0.25), (4, 1.0)):  # seed 4 has results but no saved model
+        r = run("ODIRL (paper, alpha 10)", seed, [0.0, 0.0, 0.0])
+        r["final"] = {**r["final"], "reached_rate": reached}
+        (folder / f"ODIRL_(paper,_alpha_10)_seed{seed}.json").write_text(json.dumps(r))
+    data = collect([str(folder)], str(models), seeds=[3, 4], n_episodes=1)
+    assert data[10.0]["reached"] == {3: 0.25, 4: 1.0} and data[0.0]["reached"] == {}
+    paths = data[10.0]["paths"]
+    assert list(paths) == [3]
+    for domain in ("target", "source"):
+        (xy,) = paths[3][domain]
+        assert xy.shape == (301, 2)  # the start and the 300 steps of the fixed horizon
+    draw(data, tmp_path / "alpha.png")
+    assert (tmp_path / "alpha.png").stat().st_size > 10_000

@@ -30,6 +30,34 @@ def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:
     return out / f"{label.replace(' ', '_')}_seed{seed}.json"
 
 
+def missing_runs(out: pathlib.Path, labels: list[str], seeds: list[int]) -> list[str]:
+    """The runs asked for that have no results file in ``out`` yet ("<label> seed <n>")."""
+    return [f"{label} seed {seed}" for seed in seeds for label in labels if not run_file(out, label, seed).exists()]
+
+
+def write_summary(out: pathlib.Path, missing: list[str], started: float) -> None:
+    """``out/summary.json`` from every run file there, ``partial`` when runs asked for are ``missing``.
+
+    Written atomically (several processes may share a folder).
+    """
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
+    resumed = {
+        f"{r['label']} seed {r['seed']}": [step["from_target_steps"] for step in r["resumed"]]
+        for r in runs
+        if r.get("resumed")
+    }
+    summary = {
+        "partial": bool(missing),
+        "missing": missing,
+        "resumed": resumed,  # run: the target steps each resume started from
+        "runs": runs,
+        "provenance": provenance(started),
+    }
+    tmp = out / f"summary.json.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(summary, indent=1) + "\n")
+    os.replace(tmp, out / "summary.json")
+
+
 def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchmark.compare") -> None:
     """Command line: ``python -m sb3_odirl.benchmark.compare [--env ID] --seeds 0,1,2 [--methods ...] [--out DIR]``."""
     parser = argparse.ArgumentParser(prog=prog, description=__doc__)
@@ -58,6 +86,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
         action="store_true",
         help="train nothing: write summary.json from the runs there, marked partial if any asked for is missing",
     )
+    parser.add_argument(
+        "--no-summary", action="store_true", help="write the run files only (a caller writes the summary)"
+    )
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -70,9 +101,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     started = time.time()
     seeds = [int(s) for s in args.seeds.split(",")]
-    missing = [
-        f"{label} seed {seed}" for seed in seeds for label in args.methods if not run_file(out, label, seed).exists()
-    ]
+    missing = missing_runs(out, args.methods, seeds)
     for seed in seeds if not args.summary_only else ():
         for label in args.methods:
             path = run_file(out, label, seed)
@@ -103,20 +132,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
             checkpoint_for(checkpoints, label, seed, args.env, {}).clear()
             print(label, seed, r["final"], flush=True)
             missing.remove(f"{label} seed {seed}")
-    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
-    resumed = {
-        f"{r['label']} seed {r['seed']}": [step["from_target_steps"] for step in r["resumed"]]
-        for r in runs
-        if r.get("resumed")
-    }
-    summary = {
-        "partial": bool(missing),
-        "missing": missing,
-        "resumed": resumed,  # run: the target steps each resume started from
-        "runs": runs,
-        "provenance": provenance(started),
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if not args.no_summary:
+        write_summary(out, missing, started)
 
 
 if __name__ == "__main__":

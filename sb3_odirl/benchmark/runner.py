@@ -1,0 +1,188 @@
+"""The paper's comparison on one pair, every method and seed, two runs at a time, resumable.
+
+``python -m sb3_odirl.benchmark OdirlPointMaze`` runs, for the pair, every group of
+:data:`PLANS` (the no-shift references in the source, the comparison in the target, the
+source-trained baselines, the DD estimators) on the pair's report seeds, ``--workers``
+runs at a time (default 2, one per core). Each run is one
+``python -m sb3_odirl.benchmark.compare`` process for one method and seed with the
+``zoo_configs`` settings, so it is checkpointed at every evaluation point; the same command
+skips finished runs and continues unfinished ones from their checkpoints. After every run
+each group's ``summary.json`` is rewritten (``partial`` and ``missing`` until all are done),
+and at the end the results table of every group is printed.
+
+``--methods`` and ``--seeds`` narrow the plan (``make bench`` runs a subset that fits in an
+hour); ``--root`` puts the groups elsewhere than ``benchmarks/`` (``make bench``: ``runs/bench``);
+``--dry-run`` lists the runs left. Logs of each run: ``runs/bench_logs/<group>/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import pathlib
+import subprocess
+import sys
+import time
+
+import odirl_envs
+from sb3_odirl.benchmark.compare import missing_runs, run_file, write_summary
+from sb3_odirl.demo import METHODS
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """Methods run in one env, with results in one folder (``<root>/<folder>``)."""
+
+    folder: str
+    domain: str  # "source" or "target": which of the pair's envs
+    methods: tuple[str, ...]
+
+
+#: The references every comparison needs to be able to decide (issue #11): imitation without a shift.
+_MAZE_REFERENCES = ("AIRL (target demonstrations)", "PPO (ground truth)", "BC", "BC (target demonstrations)")
+#: The paper's Figure 4 methods in the target, and the closest published peer.
+_COMPARISON = ("AIRL", "GAIL", "ODIRL (paper)", "ODIRL (consistent)", "ODIRL (expert_neg)", "DYNAIL")
+_TRANSFER = ("AIRL on source", "AIRL on source (Nx)")
+_DD_ESTIMATORS = ("ODIRL (paper, replay DD)", "ODIRL (paper, classifiers+support DD)")
+
+#: Per pair: the groups of runs (folders under ``benchmarks/``), and the report seeds.
+PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
+    "OdirlPointMaze": (
+        (
+            Group("paper_maze_source", "source", ("AIRL",)),
+            Group("paper_maze", "target", (*_MAZE_REFERENCES, *_COMPARISON)),
+            Group("paper_maze_transfer", "target", _TRANSFER),
+            Group("paper_maze_alpha", "target", ("ODIRL (paper, alpha 1)", "ODIRL (paper, alpha 10)")),
+            Group("dd_estimators/paper_maze", "target", _DD_ESTIMATORS),
+        ),
+        tuple(range(10)),
+    ),
+    "OdirlPointMazeHardExploration": (
+        (
+            Group("hard_maze", "target", ("PPO (ground truth)", "BC", *_COMPARISON)),
+            Group("dd_estimators/hard_maze", "target", _DD_ESTIMATORS),
+        ),
+        tuple(range(5)),
+    ),
+    **{
+        pair: (
+            (
+                Group(
+                    f"locomotion_source/{pair.removeprefix('Odirl')}", "source", ("AIRL", "GAIL", "PPO (ground truth)")
+                ),
+                Group(
+                    f"locomotion_target/{pair.removeprefix('Odirl')}",
+                    "target",
+                    ("PPO (ground truth)", "BC", *_COMPARISON, *_TRANSFER, "ODIRL (paper, replay DD)"),
+                ),
+            ),
+            (0, 1, 2),
+        )
+        for pair in ("OdirlHalfCheetah", "OdirlAnt")
+    },
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One method on one seed in one group's env."""
+
+    group: Group
+    env_id: str
+    label: str
+    seed: int
+
+
+def plan(pair: str, methods: list[str] | None, seeds: list[int] | None) -> tuple[list[Group], list[Run], list[int]]:
+    """The groups, the runs (seed-major, so that early stops still cover every method) and the seeds."""
+    if pair not in PLANS:
+        raise SystemExit(f"No plan for {pair!r}; the pairs with one: {', '.join(PLANS)}.")
+    groups, report_seeds = PLANS[pair]
+    unknown = sorted(set(methods or ()) - set(METHODS))
+    if unknown:
+        raise SystemExit(f"Unknown methods {unknown}; known: {', '.join(METHODS)}.")
+    chosen = [g for g in groups if methods is None or set(g.methods) & set(methods)]
+    chosen = [
+        dataclasses.replace(g, methods=tuple(m for m in g.methods if methods is None or m in methods)) for g in chosen
+    ]
+    seeds = list(report_seeds) if seeds is None else seeds
+    env_of = {"source": odirl_envs.PAIRS[pair].source_id, "target": odirl_envs.PAIRS[pair].target_id}
+    runs = [Run(g, env_of[g.domain], m, s) for s in seeds for g in chosen for m in g.methods]
+    return chosen, runs, seeds
+
+
+def command(run: Run, root: pathlib.Path, extra: list[str]) -> list[str]:
+    """The ``benchmark.compare`` call of one run (its summary is the runner's to write)."""
+    return [
+        sys.executable, "-m", "sb3_odirl.benchmark.compare", "--env", run.env_id, "--seeds", str(run.seed),
+        "--methods", run.label, "--out", str(root / run.group.folder), "--no-summary", *extra,
+    ]  # fmt: skip
+
+
+def summarize(groups: list[Group], seeds: list[int], root: pathlib.Path, started: float) -> None:
+    """Rewrite each group's summary.json from the run files there, listing what is missing."""
+    for g in groups:
+        out = root / g.folder
+        out.mkdir(parents=True, exist_ok=True)
+        write_summary(out, missing_runs(out, list(g.methods), seeds), started)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m sb3_odirl.benchmark PAIR [--seeds 0,1] [--methods ...] [--workers 2]``."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark", description=__doc__)
+    parser.add_argument("pair", choices=list(PLANS))
+    parser.add_argument("--seeds", default=None, help="comma-separated (default: the pair's report seeds)")
+    parser.add_argument("--methods", nargs="*", default=None, help="only these labels (default: the whole plan)")
+    parser.add_argument("--workers", type=int, default=2, help="runs at a time (one per core)")
+    parser.add_argument("--root", default="benchmarks", help="where the groups' folders go")
+    parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="budget per run (default: the YAML's)")
+    parser.add_argument("--evals", type=int, default=4, help="evaluations during training")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per evaluation")
+    parser.add_argument("--dry-run", action="store_true", help="list the runs left and stop")
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}.")
+    seeds = None if args.seeds is None else [int(s) for s in args.seeds.split(",")]
+    groups, runs, seeds = plan(args.pair, args.methods, seeds)
+    root = pathlib.Path(args.root)
+    extra = ["--evals", str(args.evals), "--episodes", str(args.episodes)]
+    extra += [] if args.n_timesteps is None else ["-n", str(args.n_timesteps)]
+    todo = [r for r in runs if not run_file(root / r.group.folder, r.label, r.seed).exists()]
+    print(f"{args.pair}: {len(runs)} runs, {len(runs) - len(todo)} done, {len(todo)} to run", flush=True)
+    if args.dry_run:
+        for r in todo:
+            print(f"  {r.group.folder}: {r.label} seed {r.seed} ({r.env_id})")
+        return
+    started = time.time()
+    running: list[tuple[Run, subprocess.Popen, float]] = []
+    failed: list[str] = []
+    while todo or running:
+        while todo and len(running) < args.workers:
+            r = todo.pop(0)
+            log = pathlib.Path("runs/bench_logs") / r.group.folder / f"{r.label.replace(' ', '_')}_seed{r.seed}.log"
+            log.parent.mkdir(parents=True, exist_ok=True)
+            with open(log, "a") as f:
+                running.append(
+                    (r, subprocess.Popen(command(r, root, extra), stdout=f, stderr=subprocess.STDOUT), time.time())
+                )
+        time.sleep(2)
+        for item in [x for x in running if x[1].poll() is not None]:
+            running.remove(item)
+            r, proc, t0 = item
+            status = "done" if proc.returncode == 0 else f"FAILED (exit {proc.returncode}; log in runs/bench_logs)"
+            if proc.returncode != 0:
+                failed.append(f"{r.group.folder}: {r.label} seed {r.seed}")
+            print(f"{r.group.folder}: {r.label} seed {r.seed} {status} in {time.time() - t0:.0f} s", flush=True)
+            summarize(groups, seeds, root, started)
+    summarize(groups, seeds, root, started)
+    from sb3_odirl.benchmark.table import main as table
+
+    for g in groups:
+        print(f"\n== {g.folder}")
+        table([str(root / g.folder), "--compact"])
+    if failed:
+        raise SystemExit(f"{len(failed)} runs failed (rerun the same command to retry them): {'; '.join(failed)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""The paper's-comparison runner: its plan, and a tiny real run that finishes, summarizes and resumes."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sb3_odirl.benchmark.runner import PLANS, main, plan
+from sb3_odirl.demo import METHODS
+
+
+def test_every_planned_method_is_a_benchmark_method_and_every_pair_has_a_plan():
+    import odirl_envs
+
+    assert set(PLANS) == set(odirl_envs.PAIRS)
+    for groups, seeds in PLANS.values():
+        assert seeds
+        for g in groups:
+            assert set(g.methods) <= set(METHODS) and g.domain in ("source", "target")
+
+
+def test_plan_is_seed_major_and_narrowed_by_methods_and_seeds():
+    groups, runs, seeds = plan("OdirlPointMaze", ["AIRL", "AIRL (target demonstrations)"], [3, 4])
+    assert seeds == [3, 4]
+    assert [g.folder for g in groups] == ["paper_maze_source", "paper_maze"]
+    assert [(r.group.folder, r.label, r.seed) for r in runs] == [
+        ("paper_maze_source", "AIRL", 3),
+        ("paper_maze", "AIRL (target demonstrations)", 3),
+        ("paper_maze", "AIRL", 3),
+        ("paper_maze_source", "AIRL", 4),
+        ("paper_maze", "AIRL (target demonstrations)", 4),
+        ("paper_maze", "AIRL", 4),
+    ]
+    assert runs[0].env_id == "OdirlPointMaze-source-v1" and runs[1].env_id == "OdirlPointMaze-target-v1"
+    _, runs, seeds = plan("OdirlAnt", None, None)
+    assert seeds == [0, 1, 2] and len(runs) == 3 * sum(len(g.methods) for g in PLANS["OdirlAnt"][0])
+    with pytest.raises(SystemExit, match="Unknown methods"):
+        plan("OdirlPointMaze", ["AIRL", "ARIL"], None)
+
+
+def test_tiny_runs_two_at_a_time_then_the_same_command_has_nothing_left(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    argv = ["OdirlPointMaze", "--methods", "PPO (ground truth)", "--seeds", "0,1", "--root", "out", "-n", "512"]
+    argv += ["--evals", "1", "--episodes", "1"]
+    main([*argv, "--dry-run"])
+    assert "2 to run" in capsys.readouterr().out
+    main(argv)
+    summary = json.loads((tmp_path / "out" / "paper_maze" / "summary.json").read_text())
+    assert not summary["partial"] and summary["missing"] == []
+    assert sorted((r["label"], r["seed"]) for r in summary["runs"]) == [
+        ("PPO (ground truth)", 0),
+        ("PPO (ground truth)", 1),
+    ]
+    assert all(len(r["history"]) == 1 and "return_mean" in r["final"] for r in summary["runs"])
+    assert (tmp_path / "runs" / "bench_logs" / "paper_maze" / "PPO_(ground_truth)_seed0.log").is_file()
+    capsys.readouterr()
+    main(argv)
+    assert "2 done, 0 to run" in capsys.readouterr().out
