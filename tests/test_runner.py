@@ -47,7 +47,14 @@ def test_tiny_runs_two_at_a_time_then_the_same_command_has_nothing_left(tmp_path
     assert "2 to run" in capsys.readouterr().out
     main(argv)
     summary = json.loads((tmp_path / "out" / "paper_maze" / "summary.json").read_text())
-    assert not summary["partial"] and summary["missing"] == []
+    # Partial: the group's report is every method of the plan on seeds 0-9, not this call's two runs.
+    assert (
+        summary["partial"] and "PPO (ground truth) seed 2" in summary["missing"] and "AIRL seed 0" in summary["missing"]
+    )
+    assert not any(
+        m.startswith("PPO (ground truth) seed 0") or m.startswith("PPO (ground truth) seed 1")
+        for m in summary["missing"]
+    )
     assert sorted((r["label"], r["seed"]) for r in summary["runs"]) == [
         ("PPO (ground truth)", 0),
         ("PPO (ground truth)", 1),

@@ -119,12 +119,18 @@ def command(run: Run, root: pathlib.Path, extra: list[str]) -> list[str]:
     ]  # fmt: skip
 
 
-def summarize(groups: list[Group], seeds: list[int], root: pathlib.Path, started: float) -> None:
-    """Rewrite each group's summary.json from the run files there, listing what is missing."""
+def summarize(pair: str, groups: list[Group], root: pathlib.Path, started: float) -> None:
+    """Rewrite each group's summary.json from the run files there, listing what is missing.
+
+    Missing is counted against the pair's whole plan (every method of the group, every report
+    seed), whatever this call ran: a summary is complete only when the group's report is.
+    """
+    plan_groups, report_seeds = PLANS[pair]
+    full = {g.folder: g for g in plan_groups}
     for g in groups:
         out = root / g.folder
         out.mkdir(parents=True, exist_ok=True)
-        write_summary(out, missing_runs(out, list(g.methods), seeds), started)
+        write_summary(out, missing_runs(out, list(full[g.folder].methods), list(report_seeds)), started)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -173,8 +179,8 @@ def main(argv: list[str] | None = None) -> None:
             if proc.returncode != 0:
                 failed.append(f"{r.group.folder}: {r.label} seed {r.seed}")
             print(f"{r.group.folder}: {r.label} seed {r.seed} {status} in {time.time() - t0:.0f} s", flush=True)
-            summarize(groups, seeds, root, started)
-    summarize(groups, seeds, root, started)
+            summarize(args.pair, groups, root, started)
+    summarize(args.pair, groups, root, started)
     from sb3_odirl.benchmark.table import main as table
 
     for g in groups:
