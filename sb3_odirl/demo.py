@@ -57,6 +57,12 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     # fresh PPO in the target; "(Nx)" with the pair's r times the updates per source transition.
     "AIRL on source": ("airl_on_source", {}),
     "AIRL on source (Nx)": ("airl_on_source", {"update_multiplier": "r"}),
+    # Reward re-training, the test of a learned reward rather than of its generator: a fresh PPO
+    # (the oracle's settings) in the target on the frozen g(s) of that method's run of the same
+    # seed in the same benchmark folder (learned_reward_env); compare with "PPO (ground truth)".
+    "AIRL (reward re-trained)": ("retrain", {"reward_of": "AIRL"}),
+    "ODIRL (paper, reward re-trained)": ("retrain", {"reward_of": "ODIRL (paper)"}),
+    "DYNAIL (reward re-trained)": ("retrain", {"reward_of": "DYNAIL"}),
 }
 #: What ``make demo`` runs: the baseline and the paper's form, one per core (``--methods`` adds others).
 DEMO_METHODS = ("AIRL", "ODIRL (paper)")
@@ -91,6 +97,7 @@ def train_and_evaluate(
 
     from sb3_odirl import AIRL, BC, DYNAIL, GAIL, ODIRL
     from sb3_odirl.evaluation import evaluate
+    from sb3_odirl.reward_env import learned_reward_env
     from sb3_odirl.transfer import AIRLOnSource
     from sb3_odirl.zoo_config import model_kwargs
 
@@ -100,7 +107,7 @@ def train_and_evaluate(
     maze = pair_name in ("OdirlPointMaze", "OdirlPointMazeHardExploration")
     if exact_dd and env_id != HARD_MAZE_ID:
         raise ValueError(f"exact_dd replays transitions in {HARD_MAZE_ID} only, not in {env_id}.")
-    budget, policy, kwargs = model_kwargs("ppo" if algo == "airl_on_source" else algo, env_id)
+    budget, policy, kwargs = model_kwargs("ppo" if algo in ("airl_on_source", "retrain") else algo, env_id)
     kwargs.update({k: v for k, v in method_overrides.items()})
     kwargs.update(overrides or {})
     if kwargs.get("alpha", 0) is None:
@@ -117,6 +124,12 @@ def train_and_evaluate(
     elif algo == "bc":
         model = BC(policy, env_id, seed=seed, **kwargs)
         per_round = model.batch_size
+    elif algo == "retrain":
+        reward_of = kwargs.pop("reward_of")
+        learned = load_run_model(out_dir, reward_of, seed, label)
+        env = learned_reward_env(learned, env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        model = PPO(policy, env, seed=seed, **kwargs)
+        per_round = model.n_steps * env.num_envs
     elif algo == "airl_on_source":  # the target generator is the PPO oracle's; the source AIRL is airl.yml's
         pair = odirl_envs.pair_of(env_id)
         multiplier = kwargs.pop("update_multiplier", 1)
@@ -158,7 +171,9 @@ def train_and_evaluate(
         if point <= done:  # evaluated before the run was interrupted
             continue
         # SB3's PPO restarts its step counter on each learn() unless told not to; our facades continue.
-        model.learn((point - done) * per_round, **({"reset_num_timesteps": False} if algo == "ppo" else {}))
+        model.learn(
+            (point - done) * per_round, **({"reset_num_timesteps": False} if algo in ("ppo", "retrain") else {})
+        )
         done = point
         result = evaluate(model, env_id, n_episodes)
         step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
@@ -170,8 +185,7 @@ def train_and_evaluate(
         result = evaluate(model, env_id, n_episodes)
     train_s = train_s_before + time.time() - started
     diagnostics = dd_diagnostics(model) if isinstance(model, ODIRL) else {}
-    tag = label.replace(" ", "_").replace("(", "").replace(")", "")
-    model.save(pathlib.Path(out_dir) / f"{tag}_seed{seed}.zip")
+    model.save(run_model_path(out_dir, label, seed))
     return {
         "label": label,
         "env_id": env_id,
@@ -188,6 +202,25 @@ def train_and_evaluate(
         "dd": diagnostics,
         "resumed": resumed,
     }
+
+
+def run_model_path(models_dir: str | os.PathLike, label: str, seed: int) -> pathlib.Path:
+    """Where :func:`train_and_evaluate` saves the model of one run."""
+    tag = label.replace(" ", "_").replace("(", "").replace(")", "")
+    return pathlib.Path(models_dir) / f"{tag}_seed{seed}.zip"
+
+
+def load_run_model(models_dir: str | os.PathLike, label: str, seed: int, needed_by: str) -> Any:
+    """The saved model of the run ``label`` / ``seed`` in ``models_dir``, loaded with its method's class."""
+    from sb3_odirl import AIRL, DYNAIL, GAIL, ODIRL
+
+    path = run_model_path(models_dir, label, seed)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{needed_by!r} re-trains the reward of the run {label!r} seed {seed}, but its model {path} is missing: "
+            f"run {label!r} seed {seed} in the same benchmark folder first."
+        )
+    return {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL}[METHODS[label][0]].load(path)
 
 
 def checkpoint_for(

@@ -50,12 +50,13 @@ def test_alpha_ablation_reads_each_alphas_runs_and_replays_its_saved_models(tmp_
     import json
 
     from sb3_odirl import ODIRL
-    from sb3_odirl.benchmark.ablation import collect, draw, model_path
+    from sb3_odirl.benchmark.ablation import collect, draw, models_dir
+    from sb3_odirl.demo import run_model_path
 
     folder, models = tmp_path / "paper_maze_alpha", tmp_path / "models"
     tiny = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)
     model = ODIRL("MlpPolicy", ENV, seed=0, alpha=10.0, policy_kwargs=dict(net_arch=[8]), **tiny)
-    path = model_path(models, folder, "ODIRL (paper, alpha 10)", 3)
+    path = run_model_path(models_dir(models, folder), "ODIRL (paper, alpha 10)", 3)
     path.parent.mkdir(parents=True)
     model.save(path)
     folder.mkdir()

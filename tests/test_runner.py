@@ -64,3 +64,30 @@ def test_tiny_runs_two_at_a_time_then_the_same_command_has_nothing_left(tmp_path
     capsys.readouterr()
     main(argv)
     assert "2 done, 0 to run" in capsys.readouterr().out
+
+
+def test_a_reward_re_training_waits_for_the_run_whose_model_it_loads(tmp_path):
+    from sb3_odirl.benchmark.runner import ready
+
+    _, runs, _ = plan("OdirlPointMaze", ["AIRL", "AIRL (reward re-trained)"], [0])
+    airl, retrain = (r for r in runs if r.group.folder == "paper_maze")
+    assert not ready(retrain, [airl, retrain], tmp_path)  # AIRL seed 0 is still to run (or running)
+    assert ready(airl, [airl, retrain], tmp_path)
+    assert ready(retrain, [retrain], tmp_path)  # never coming: it starts, and says what is missing
+    (tmp_path / "paper_maze").mkdir()
+    (tmp_path / "paper_maze" / "AIRL_seed0.json").write_text("{}")
+    assert ready(retrain, [airl, retrain], tmp_path)
+
+
+def test_reward_re_training_trains_a_fresh_ppo_on_the_frozen_learned_reward(tmp_path):
+    from sb3_odirl import AIRL
+    from sb3_odirl.demo import run_model_path, train_and_evaluate
+
+    env = "OdirlPointMaze-target-v1"
+    with pytest.raises(FileNotFoundError, match="run 'AIRL' seed 0 in the same benchmark folder first"):
+        train_and_evaluate("AIRL (reward re-trained)", 0, 512, 1, 1, str(tmp_path), env_id=env)
+    tiny = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)
+    AIRL("MlpPolicy", env, seed=0, **tiny).save(run_model_path(tmp_path, "AIRL", 0))
+    r = train_and_evaluate("AIRL (reward re-trained)", 0, 512, 1, 1, str(tmp_path), env_id=env)
+    assert r["final"]["target_steps"] >= 512 and "return_mean" in r["final"]
+    assert run_model_path(tmp_path, "AIRL (reward re-trained)", 0).is_file()

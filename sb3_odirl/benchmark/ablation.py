@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from sb3_odirl.benchmark.table import load_runs
+from sb3_odirl.demo import run_model_path
 
 #: alpha -> the benchmark method that ran it on the paper's maze.
 ALPHAS: dict[float, str] = {
@@ -29,18 +30,17 @@ ALPHAS: dict[float, str] = {
 TARGET_ID, SOURCE_ID = "OdirlPointMaze-target-v1", "OdirlPointMaze-source-v1"
 
 
-def model_path(models_root: pathlib.Path, folder: pathlib.Path, label: str, seed: int) -> pathlib.Path:
-    """Where :func:`sb3_odirl.demo.train_and_evaluate` saved the model of one run of ``folder``."""
-    tag = label.replace(" ", "_").replace("(", "").replace(")", "")
-    return models_root / folder.name / f"{tag}_seed{seed}.zip"
+def models_dir(models_root: str | pathlib.Path, folder: str | pathlib.Path) -> pathlib.Path:
+    """Where :mod:`sb3_odirl.benchmark.compare` saves the models of the runs of ``folder``."""
+    return pathlib.Path(models_root) / pathlib.Path(folder).name
 
 
-def trajectories(path: pathlib.Path, label: str, n_episodes: int = 1) -> dict[str, list[np.ndarray]]:
+def trajectories(models: pathlib.Path, label: str, seed: int, n_episodes: int = 1) -> dict[str, list[np.ndarray]]:
     """The saved model's deterministic (x, y) paths in the target and in the source."""
-    from sb3_odirl import AIRL, ODIRL
+    from sb3_odirl.demo import load_run_model
     from sb3_odirl.evaluation import evaluate
 
-    model = (AIRL if label == "AIRL" else ODIRL).load(path)
+    model = load_run_model(models, label, seed, "the alpha ablation")
     return {
         domain: evaluate(model, env_id, n_episodes).xy
         for domain, env_id in (("target", TARGET_ID), ("source", SOURCE_ID))
@@ -57,18 +57,10 @@ def collect(folders: list[str], models_root: str, seeds: list[int], n_episodes: 
             if run["label"] != label or run["seed"] not in seeds:
                 continue
             reached[run["seed"]] = run["final"]["reached_rate"]
-            path = next(
-                (
-                    p
-                    for p in (
-                        model_path(pathlib.Path(models_root), pathlib.Path(f), label, run["seed"]) for f in folders
-                    )
-                    if p.is_file()
-                ),
-                None,
-            )
-            if path is not None:
-                paths[run["seed"]] = trajectories(path, label, n_episodes)
+            for folder in folders:
+                if run_model_path(models_dir(models_root, folder), label, run["seed"]).is_file():
+                    paths[run["seed"]] = trajectories(models_dir(models_root, folder), label, run["seed"], n_episodes)
+                    break
         out[alpha] = {"label": label, "reached": reached, "paths": paths}
     return out
 

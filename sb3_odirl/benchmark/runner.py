@@ -43,6 +43,8 @@ _MAZE_REFERENCES = ("AIRL (target demonstrations)", "PPO (ground truth)", "BC", 
 #: The paper's Figure 4 methods in the target, and the closest published peer.
 _COMPARISON = ("AIRL", "GAIL", "ODIRL (paper)", "ODIRL (consistent)", "ODIRL (expert_neg)", "DYNAIL")
 _TRANSFER = ("AIRL on source", "AIRL on source (Nx)")
+#: Fresh PPO on each learned reward alone; in the folder of the runs whose models they load, after them.
+_RETRAINED = ("AIRL (reward re-trained)", "ODIRL (paper, reward re-trained)", "DYNAIL (reward re-trained)")
 _DD_ESTIMATORS = ("ODIRL (paper, replay DD)", "ODIRL (paper, classifiers+support DD)")
 
 #: Per pair: the groups of runs (folders under ``benchmarks/``), and the report seeds.
@@ -50,7 +52,7 @@ PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
     "OdirlPointMaze": (
         (
             Group("paper_maze_source", "source", ("AIRL",)),
-            Group("paper_maze", "target", (*_MAZE_REFERENCES, *_COMPARISON)),
+            Group("paper_maze", "target", (*_MAZE_REFERENCES, *_COMPARISON, *_RETRAINED)),
             Group("paper_maze_transfer", "target", _TRANSFER),
             Group("paper_maze_alpha", "target", ("ODIRL (paper, alpha 1)", "ODIRL (paper, alpha 10)")),
             Group("dd_estimators/paper_maze", "target", _DD_ESTIMATORS),
@@ -59,7 +61,7 @@ PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
     ),
     "OdirlPointMazeHardExploration": (
         (
-            Group("hard_maze", "target", ("PPO (ground truth)", "BC", *_COMPARISON)),
+            Group("hard_maze", "target", ("PPO (ground truth)", "BC", *_COMPARISON, *_RETRAINED)),
             Group("dd_estimators/hard_maze", "target", _DD_ESTIMATORS),
         ),
         tuple(range(5)),
@@ -73,7 +75,7 @@ PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
                 Group(
                     f"locomotion_target/{pair.removeprefix('Odirl')}",
                     "target",
-                    ("PPO (ground truth)", "BC", *_COMPARISON, *_TRANSFER, "ODIRL (paper, replay DD)"),
+                    ("PPO (ground truth)", "BC", *_COMPARISON, *_RETRAINED, *_TRANSFER, "ODIRL (paper, replay DD)"),
                 ),
             ),
             (0, 1, 2),
@@ -117,6 +119,14 @@ def command(run: Run, root: pathlib.Path, extra: list[str]) -> list[str]:
         sys.executable, "-m", "sb3_odirl.benchmark.compare", "--env", run.env_id, "--seeds", str(run.seed),
         "--methods", run.label, "--out", str(root / run.group.folder), "--no-summary", *extra,
     ]  # fmt: skip
+
+
+def ready(run: Run, waiting: list[Run], root: pathlib.Path) -> bool:
+    """Whether ``run`` can start: a re-training waits for the run whose model it loads, if that one is to come."""
+    needs = METHODS[run.label][1].get("reward_of")
+    if needs is None or run_file(root / run.group.folder, needs, run.seed).exists():
+        return True
+    return not any((w.group.folder, w.label, w.seed) == (run.group.folder, needs, run.seed) for w in waiting)
 
 
 def summarize(pair: str, groups: list[Group], root: pathlib.Path, started: float) -> None:
@@ -164,7 +174,11 @@ def main(argv: list[str] | None = None) -> None:
     failed: list[str] = []
     while todo or running:
         while todo and len(running) < args.workers:
-            r = todo.pop(0)
+            waiting = todo + [x[0] for x in running]
+            r = next((t for t in todo if ready(t, waiting, root)), None)
+            if r is None:  # every run left waits for one that is running
+                break
+            todo.remove(r)
             log = pathlib.Path("runs/bench_logs") / r.group.folder / f"{r.label.replace(' ', '_')}_seed{r.seed}.log"
             log.parent.mkdir(parents=True, exist_ok=True)
             with open(log, "a") as f:
