@@ -46,6 +46,8 @@ _TRANSFER = ("AIRL on source", "AIRL on source (Nx)")
 #: Fresh PPO on each learned reward alone; in the folder of the runs whose models they load, after them.
 _RETRAINED = ("AIRL (reward re-trained)", "ODIRL (paper, reward re-trained)", "DYNAIL (reward re-trained)")
 _DD_ESTIMATORS = ("ODIRL (paper, replay DD)", "ODIRL (paper, classifiers+support DD)")
+#: The variants with the replay DD (not the paper's; docs/dd-estimators.md).
+_DD_VARIANTS = ("ODIRL (expert_neg, replay DD)", "ODIRL (consistent, replay DD)")
 
 #: Per pair: the groups of runs (folders under ``benchmarks/``), and the report seeds.
 PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
@@ -55,7 +57,7 @@ PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
             Group("paper_maze", "target", (*_MAZE_REFERENCES, *_COMPARISON, *_RETRAINED)),
             Group("paper_maze_transfer", "target", _TRANSFER),
             Group("paper_maze_alpha", "target", ("ODIRL (paper, alpha 1)", "ODIRL (paper, alpha 10)")),
-            Group("dd_estimators/paper_maze", "target", _DD_ESTIMATORS),
+            Group("dd_estimators/paper_maze", "target", (*_DD_ESTIMATORS, *_DD_VARIANTS)),
         ),
         tuple(range(10)),
     ),
