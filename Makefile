@@ -25,7 +25,7 @@ test: $(STAMP)
 
 # AIRL vs ODIRL (the paper's form) on the paper's maze (OdirlPointMaze v1); table + runs/demo/*.png.
 demo: $(STAMP)
-	$(PY) -m sb3_odirl.demo
+	$(PY) -m sb3_odirl.benchmark.demo
 
 # A subset of the paper's comparison on its maze (python -m sb3_odirl.benchmark OdirlPointMaze runs all
 # of it): the upper reference, AIRL, ODIRL (paper), DYNAIL and ODIRL with the replay DD on seeds 0-1,

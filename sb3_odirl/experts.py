@@ -27,13 +27,13 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
 
 import odirl_envs
-from sb3_odirl import demos
+from sb3_odirl import demonstrations
 from sb3_odirl.zoo_config import load_hyperparams, split_run_keys
 
 DEFAULT_LOG_FOLDER = pathlib.Path("runs/experts")
 #: Demonstration episodes bundled per pair (within the repo's 30 MB budget for all bundles).
 DEMO_EPISODES = {"OdirlPointMaze": 50, "OdirlPointMazeHardExploration": 50, "OdirlHalfCheetah": 25, "OdirlAnt": 25}
-#: The pair whose experts are scripted (``demos.bundle_scripted_maze`` says why); nothing to train.
+#: The pair whose experts are scripted (``demonstrations.bundle_scripted_maze`` says why); nothing to train.
 SCRIPTED_PAIR = "OdirlPointMaze"
 _CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
@@ -228,7 +228,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.command == "random":
         for name in args.pairs:
-            baseline = demos.add_random_baseline(odirl_envs.pair_of(name).name, args.episodes, args.seed)
+            baseline = demonstrations.add_random_baseline(odirl_envs.pair_of(name).name, args.episodes, args.seed)
             print(name, {d: round(baseline[d]["return_mean"], 1) for d in ("source", "target")})
     elif args.command == "train":
         folder = train_expert(
@@ -244,8 +244,10 @@ def main(argv: list[str] | None = None) -> None:
         )
         print(folder)
     elif args.command == "bundle" and odirl_envs.pair_of(args.pair).name == SCRIPTED_PAIR:
-        stats = demos.bundle_scripted_maze(args.episodes or DEMO_EPISODES[SCRIPTED_PAIR], seed=args.rollout_seed)
-        print(demos.format_stats([stats]))
+        stats = demonstrations.bundle_scripted_maze(
+            args.episodes or DEMO_EPISODES[SCRIPTED_PAIR], seed=args.rollout_seed
+        )
+        print(demonstrations.format_stats([stats]))
     elif args.command == "bundle":
         pair = odirl_envs.pair_of(args.pair)
         folder = run_dir(pair.name, args.seed, args.log_folder)
@@ -253,10 +255,10 @@ def main(argv: list[str] | None = None) -> None:
         if not model_file.is_file():
             parser.error(f"{model_file} does not exist; train first: python -m sb3_odirl.experts train {pair.name}")
         episodes = args.episodes or DEMO_EPISODES[pair.name]
-        stats = demos.bundle(
+        stats = demonstrations.bundle(
             pair.name, model_file, episodes, args.rollout_seed, expert_info=training_facts(folder, model_file)
         )
-        print(demos.format_stats([stats]))
+        print(demonstrations.format_stats([stats]))
     elif args.command == "evaluate":
         names = [odirl_envs.pair_of(p).name for p in args.pairs] or [
             p for p in odirl_envs.PAIRS if (odirl_envs.bundled.data_dir(p) / odirl_envs.bundled.STATS_FILE).is_file()
@@ -264,16 +266,16 @@ def main(argv: list[str] | None = None) -> None:
         if not names:
             parser.error("no pair has a bundle yet; run `python -m sb3_odirl.experts bundle PAIR`")
         print("Bundled (from stats.json):")
-        print(demos.format_stats([odirl_envs.load_stats(n) for n in names]))
+        print(demonstrations.format_stats([odirl_envs.load_stats(n) for n in names]))
         if args.fresh:
             fresh = []
             for n in names:
                 expert, pair = odirl_envs.load_expert(n), odirl_envs.PAIRS[n]
-                source = demos.run_expert(expert, pair.source_id, args.fresh, seed=0)
-                target = demos.run_expert(expert, pair.target_id, args.fresh, seed=0)
+                source = demonstrations.run_expert(expert, pair.source_id, args.fresh, seed=0)
+                target = demonstrations.run_expert(expert, pair.target_id, args.fresh, seed=0)
                 fresh.append({"pair": n, "source": source.stats(), "target": target.stats()})
             print(f"\nFresh evaluation ({args.fresh} episodes each, rollout seed 0):")
-            print(demos.format_stats(fresh))
+            print(demonstrations.format_stats(fresh))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ import numpy as np
 import odirl_envs
 from odirl_envs.point_maze import infeasible_transitions
 from sb3_odirl import ODIRL
-from sb3_odirl.demo import dd_on_infeasible, expert_transitions, main, reward_grid
+from sb3_odirl.benchmark.demo import main
+from sb3_odirl.benchmark.diagnostics import dd_on_infeasible, expert_transitions, reward_grid
 
 
 def test_odirl_needs_nothing_but_the_target_id():
@@ -93,7 +94,7 @@ def test_exact_maze_dd_signs_where_the_walls_differ(make_env):
     from conftest import set_mujoco_state
 
     from odirl_envs.point_maze import cell_center
-    from sb3_odirl.demo import ExactMazeDD
+    from sb3_odirl.benchmark.diagnostics import ExactMazeDD
 
     exact = ExactMazeDD(clip=10.0)
     down = np.array([0.0, -1.0], dtype=np.float32)
@@ -113,7 +114,7 @@ def test_exact_maze_dd_signs_where_the_walls_differ(make_env):
 
 
 def test_every_method_trains_on_and_counts_the_same_target_steps(tmp_path):
-    from sb3_odirl.demo import train_and_evaluate
+    from sb3_odirl.benchmark.methods import train_and_evaluate
 
     overrides = {"n_steps": 64, "n_envs": 2, "batch_size": 64, "n_epochs": 1}
     for label in ("PPO (ground truth)", "AIRL"):

@@ -12,7 +12,7 @@ from conftest import PAIR_NAMES
 
 import odirl_envs
 from odirl_envs import bundled
-from sb3_odirl import demos
+from sb3_odirl import demonstrations
 from sb3_odirl.experts import latest_checkpoint, main, train_expert, training_facts
 
 TINY_SAC = {
@@ -75,13 +75,17 @@ def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root
 
     facts = training_facts(folder, folder / "best_model.zip")
     assert facts["trained_steps"] == 900 and facts["selected_at_steps"] in (300, 600, 900)
-    stats = demos.bundle("OdirlPointMazeHardExploration", folder / "best_model.zip", n_episodes=2, expert_info=facts)
+    stats = demonstrations.bundle(
+        "OdirlPointMazeHardExploration", folder / "best_model.zip", n_episodes=2, expert_info=facts
+    )
     trajectories = odirl_envs.load_demonstrations("OdirlPointMazeHardExploration")
     assert len(trajectories) == 2 and all(len(t.acts) == 300 for t in trajectories)
     assert stats["demonstrations"]["transitions"] == 600
     assert stats["source"]["episodes"] == stats["target"]["episodes"] == 2
     assert 0 <= stats["source"]["success_rate"] <= stats["source"]["reached_rate"] <= 1
-    assert stats["expert"]["sha256"] == demos.sha256(tmp_data_root / "OdirlPointMazeHardExploration" / "expert.zip")
+    assert stats["expert"]["sha256"] == demonstrations.sha256(
+        tmp_data_root / "OdirlPointMazeHardExploration" / "expert.zip"
+    )
     assert stats["provenance"]["packages"]["imitation"] == "1.0.1"
     # The returns in the stats are the demonstrations' own.
     returns = [float(np.sum(t.rews)) for t in trajectories]
@@ -95,7 +99,7 @@ def test_train_resume_and_bundle_end_to_end(tmp_path, tiny_config, tmp_data_root
 
 def test_evaluate_command_prints_the_bundled_figures(tmp_path, tiny_config, tmp_data_root, capsys):
     folder = tiny_expert(tmp_path, 2, tiny_config)
-    demos.bundle("OdirlPointMazeHardExploration", folder / "final_model.zip", n_episodes=1)
+    demonstrations.bundle("OdirlPointMazeHardExploration", folder / "final_model.zip", n_episodes=1)
     main(["evaluate", "OdirlPointMazeHardExploration", "--fresh", "1"])
     out = capsys.readouterr().out
     assert "Bundled (from stats.json)" in out and "Fresh evaluation" in out
@@ -108,7 +112,7 @@ def test_missing_or_corrupt_bundles_name_the_file_and_the_fix(tmp_path, tiny_con
     with pytest.raises(bundled.BundledDataError, match=r"expert\.zip.*bundle OdirlAnt"):
         odirl_envs.load_expert("OdirlAnt")
     folder = tiny_expert(tmp_path, 3, tiny_config)
-    demos.bundle("OdirlPointMazeHardExploration", folder / "final_model.zip", n_episodes=2)
+    demonstrations.bundle("OdirlPointMazeHardExploration", folder / "final_model.zip", n_episodes=2)
     data = tmp_data_root / "OdirlPointMazeHardExploration"
     backup = tmp_path / "backup"
     shutil.copytree(data, backup)
@@ -170,13 +174,13 @@ def test_bundled_demonstrations_match_their_stats_and_spaces(name, make_env):
     # The expert-in-target reference is clearly worse than the source: the pair tests something.
     assert stats["target"]["return_mean"] < stats["source"]["return_mean"] - 2 * stats["source"]["return_std"]
     if stats["expert"]["algo"] != "scripted":  # a scripted expert has no file
-        assert stats["expert"]["sha256"] == demos.sha256(bundled.data_dir(name) / bundled.EXPERT_FILE)
+        assert stats["expert"]["sha256"] == demonstrations.sha256(bundled.data_dir(name) / bundled.EXPERT_FILE)
 
 
 @pytest.mark.parametrize("name", PAIR_NAMES)
 def test_bundled_expert_reproduces_its_source_return(name):
     stats = _bundled_or_skip(name)
-    episodes = demos.run_expert(odirl_envs.load_expert(name), odirl_envs.PAIRS[name].source_id, 3, seed=12345)
+    episodes = demonstrations.run_expert(odirl_envs.load_expert(name), odirl_envs.PAIRS[name].source_id, 3, seed=12345)
     fresh = episodes.stats()["return_mean"]
     assert abs(fresh - stats["source"]["return_mean"]) <= max(stats["source"]["return_std"], 1e-6) * 2
 
@@ -184,7 +188,7 @@ def test_bundled_expert_reproduces_its_source_return(name):
 def test_the_recorded_random_baseline_is_what_the_seeded_random_policy_gets():
     import gymnasium as gym
 
-    from sb3_odirl.demos import UniformRandomPolicy, run_expert
+    from sb3_odirl.demonstrations import UniformRandomPolicy, run_expert
 
     pair = odirl_envs.PAIRS["OdirlPointMaze"]
     stats = odirl_envs.load_stats(pair.name)["random"]

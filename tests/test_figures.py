@@ -51,7 +51,7 @@ def test_alpha_ablation_reads_each_alphas_runs_and_replays_its_saved_models(tmp_
 
     from sb3_odirl import ODIRL
     from sb3_odirl.benchmark.ablation import collect, draw, models_dir
-    from sb3_odirl.demo import run_model_path
+    from sb3_odirl.benchmark.methods import run_model_path
 
     folder, models = tmp_path / "paper_maze_alpha", tmp_path / "models"
     tiny = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)

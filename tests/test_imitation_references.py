@@ -10,7 +10,7 @@ from test_odirl import TINY_DD
 
 import odirl_envs
 from sb3_odirl import AIRL, BC, GAIL, ODIRL
-from sb3_odirl.demo import METHODS, train_and_evaluate
+from sb3_odirl.benchmark.methods import METHODS, train_and_evaluate
 
 TARGET, SOURCE = "OdirlPointMaze-target-v1", "OdirlPointMaze-source-v1"
 #: test_odirl's tiny generator and discriminator, with 128-step rounds.

@@ -8,7 +8,7 @@ import torch as th
 from imitation.policies.base import NormalizeFeaturesExtractor
 
 from sb3_odirl import AIRL, BC, GAIL, ODIRL
-from sb3_odirl.demo import expert_transitions
+from sb3_odirl.benchmark.diagnostics import expert_transitions
 from tests.test_odirl import MAZE, TINY, TINY_DD, record_disc_losses
 
 GAIL_TINY = {k: v for k, v in TINY.items() if k != "reward_net_kwargs"}  # those are AIRL's shaped net's

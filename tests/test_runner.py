@@ -6,8 +6,8 @@ import json
 
 import pytest
 
+from sb3_odirl.benchmark.methods import METHODS
 from sb3_odirl.benchmark.runner import PLANS, main, plan
-from sb3_odirl.demo import METHODS
 
 
 def test_every_planned_method_is_a_benchmark_method_and_every_pair_has_a_plan():
@@ -81,7 +81,7 @@ def test_a_reward_re_training_waits_for_the_run_whose_model_it_loads(tmp_path):
 
 def test_reward_re_training_trains_a_fresh_ppo_on_the_frozen_learned_reward(tmp_path):
     from sb3_odirl import AIRL
-    from sb3_odirl.demo import run_model_path, train_and_evaluate
+    from sb3_odirl.benchmark.methods import run_model_path, train_and_evaluate
 
     env = "OdirlPointMaze-target-v1"
     with pytest.raises(FileNotFoundError, match="run 'AIRL' seed 0 in the same benchmark folder first"):

@@ -74,7 +74,7 @@ def test_default_source_budget_is_odirls_and_bad_input_is_refused():
 
 
 def test_benchmark_method_takes_odirls_source_steps_and_checkpoints(tmp_path):
-    from sb3_odirl.demo import train_and_evaluate
+    from sb3_odirl.benchmark.methods import train_and_evaluate
 
     overrides = {"n_steps": 64, "n_envs": 2, "batch_size": 64, "n_epochs": 1}
     hard_maze = "OdirlPointMazeHardExploration-target-v0"  # its source AIRL has no BC pretraining: quick

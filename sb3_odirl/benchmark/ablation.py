@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_odirl.benchmark.methods import run_model_path
 from sb3_odirl.benchmark.table import load_runs
-from sb3_odirl.demo import run_model_path
 
 #: alpha -> the benchmark method that ran it on the paper's maze.
 ALPHAS: dict[float, str] = {
@@ -37,8 +37,8 @@ def models_dir(models_root: str | pathlib.Path, folder: str | pathlib.Path) -> p
 
 def trajectories(models: pathlib.Path, label: str, seed: int, n_episodes: int = 1) -> dict[str, list[np.ndarray]]:
     """The saved model's deterministic (x, y) paths in the target and in the source."""
-    from sb3_odirl.demo import load_run_model
-    from sb3_odirl.evaluation import evaluate
+    from sb3_odirl.benchmark.evaluation import evaluate
+    from sb3_odirl.benchmark.methods import load_run_model
 
     model = load_run_model(models, label, seed, "the alpha ablation")
     return {
@@ -72,13 +72,13 @@ def draw(data: dict[float, dict[str, Any]], out: str | pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sb3_odirl.demo import _draw_paper_maze_walls
+    from sb3_odirl.benchmark.demo import draw_paper_maze_walls
 
     fig = plt.figure(figsize=(3.2 * len(data), 6.4))
     grid = fig.add_gridspec(2, len(data), height_ratios=[1.3, 1])
     for i, (alpha, d) in enumerate(sorted(data.items())):
         ax = fig.add_subplot(grid[0, i])
-        goal = _draw_paper_maze_walls(ax)
+        goal = draw_paper_maze_walls(ax)
         for paths in d["paths"].values():
             for domain, color, lw in (("source", "purple", 3.0), ("target", "red", 1.2)):  # source below, wider
                 for xy in paths[domain]:

@@ -1,7 +1,7 @@
 """Multi-seed comparison in one target: every method, several seeds, several evaluation points.
 
 ``python -m sb3_odirl.benchmark.compare --env OdirlAnt-target-v0 --seeds 0,1,2 --methods AIRL
-"ODIRL (paper)" --out benchmarks/ant`` trains each method of :data:`sb3_odirl.demo.METHODS`
+"ODIRL (paper)" --out benchmarks/ant`` trains each method of :data:`sb3_odirl.benchmark.methods.METHODS`
 on each seed with the YAML settings (one process, resumable: finished runs are skipped, and
 a run killed half-way continues from its checkpoint at its last evaluation point) and
 evaluates it on the target's ground truth during training; it writes one JSON per run
@@ -21,8 +21,8 @@ import time
 
 import yaml
 
-from sb3_odirl.demo import ENV_ID, HARD_MAZE_ID, METHODS, checkpoint_for, train_and_evaluate
-from sb3_odirl.demos import provenance
+from sb3_odirl.benchmark.methods import ENV_ID, HARD_MAZE_ID, METHODS, checkpoint_for, train_and_evaluate
+from sb3_odirl.benchmark.provenance import provenance
 
 
 def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:

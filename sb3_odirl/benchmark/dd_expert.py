@@ -2,7 +2,7 @@
 
 ``python -m sb3_odirl.benchmark.dd_expert runs/maze_models/maze_report/ODIRL_*.zip --out F``
 loads each model, evaluates its DD estimator on every bundled expert transition and
-compares it with the target's replay of that transition (:func:`sb3_odirl.demo.dd_on_infeasible`):
+compares it with the target's replay of that transition (:func:`sb3_odirl.benchmark.diagnostics.dd_on_infeasible`):
 on the mazes the truth is exact (DD is 0 where the replay gives s' back and -inf where
 not: the AUC); on every pair the rank correlation with ``-|s' - s'_T|``. Writes one JSON
 with a row per model and provenance.
@@ -16,8 +16,8 @@ import pathlib
 import time
 from typing import Any
 
-from sb3_odirl.demo import dd_on_infeasible, expert_transitions
-from sb3_odirl.demos import provenance
+from sb3_odirl.benchmark.diagnostics import dd_on_infeasible, expert_transitions
+from sb3_odirl.benchmark.provenance import provenance
 
 
 def expert_dd_report(path: str | pathlib.Path) -> dict[str, Any]:

@@ -30,8 +30,8 @@ import numpy as np
 import torch as th
 import yaml
 
-from sb3_odirl.demo import expert_transitions
-from sb3_odirl.demos import provenance
+from sb3_odirl.benchmark.diagnostics import expert_transitions
+from sb3_odirl.benchmark.provenance import provenance
 
 #: Landmarks of the paper's maze where the learned g(s) is read (position, zero velocity).
 MAZE_LANDMARKS = {

@@ -26,7 +26,7 @@ import time
 
 import odirl_envs
 from sb3_odirl.benchmark.compare import missing_runs, run_file, write_summary
-from sb3_odirl.demo import METHODS
+from sb3_odirl.benchmark.methods import METHODS
 
 
 @dataclasses.dataclass(frozen=True)

@@ -38,7 +38,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 import odirl_envs
 from sb3_odirl import AIRL, ODIRL
 from sb3_odirl.adversarial import GENERATOR_ARGS
-from sb3_odirl.demos import provenance
+from sb3_odirl.benchmark.provenance import provenance
 from sb3_odirl.dynamics import DynamicsDifference
 from sb3_odirl.zoo_config import config_path, model_kwargs
 

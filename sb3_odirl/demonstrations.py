@@ -9,17 +9,11 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import datetime
 import hashlib
-import importlib.metadata
 import json
 import os
 import pathlib
-import platform
-import shlex
 import shutil
-import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -33,18 +27,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import odirl_envs
 from odirl_envs.bundled import DEMONSTRATIONS_DIR, EXPERT_FILE, STATS_FILE, TARGET_DEMONSTRATIONS_DIR, data_dir
-
-#: Packages whose versions go into every stats file.
-PROVENANCE_PACKAGES = (
-    "sb3-odirl",
-    "stable-baselines3",
-    "imitation",
-    "gymnasium",
-    "gymnasium-robotics",
-    "mujoco",
-    "torch",
-    "numpy",
-)
+from sb3_odirl.benchmark.provenance import provenance
 
 
 @dataclasses.dataclass
@@ -165,46 +148,6 @@ def sha256(path: str | os.PathLike) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def git_state() -> tuple[str, bool | None]:
-    """``(HEAD commit, whether tracked files differ from it)`` of the checkout in the working directory."""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = bool(
-            subprocess.run(
-                ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, check=True
-            ).stdout.strip()
-        )
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown", None
-    return commit, dirty
-
-
-#: The checkout when this process imported us: the code a long benchmark runs, whatever is committed meanwhile.
-GIT_AT_START = git_state()
-
-
-def provenance(started: float) -> dict[str, Any]:
-    """Command, commit (at the start and at the end), machine, package versions and wall time of this process."""
-    commit, dirty = git_state()
-    versions = {}
-    for name in PROVENANCE_PACKAGES:
-        try:
-            versions[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            versions[name] = None
-    return {
-        "command": " ".join(shlex.quote(a) for a in [os.path.basename(sys.executable), *sys.orig_argv[1:]]),
-        "commit": commit,
-        "uncommitted_changes": dirty,
-        "commit_at_start": GIT_AT_START[0],
-        "uncommitted_changes_at_start": GIT_AT_START[1],
-        "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores, {platform.platform()}",
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "packages": versions,
-        "wall_s": round(time.time() - started, 1),
-    }
 
 
 def bundle(

@@ -1,0 +1,224 @@
+"""The benchmark's methods by label, and one run of one: train in a target, evaluate during training.
+
+:data:`METHODS` maps each label the benchmarks write ("AIRL", "ODIRL (paper)", ...) to its
+algorithm and its overrides of the algorithm's ``zoo_configs`` entry; :func:`train_and_evaluate`
+runs one of them on one seed (checkpointed, resumable) and returns its results.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import time
+from typing import Any
+
+import odirl_envs
+from sb3_odirl.benchmark.diagnostics import HARD_MAZE_ID, ExactMazeDD, dd_diagnostics, reward_grid
+
+#: The demo's (and the benchmarks' default) target: the paper's own maze.
+ENV_ID = "OdirlPointMaze-target-v1"
+#: The methods of the demo: (label, algo, overrides of the algo's YAML entry).
+METHODS: dict[str, tuple[str, dict[str, Any]]] = {
+    "AIRL": ("airl", {}),
+    "GAIL": ("gail", {}),
+    "ODIRL (paper)": ("odirl", {}),
+    "ODIRL (consistent)": ("odirl", {"correction": "consistent", "alpha": None}),  # alpha: the variant's default
+    "ODIRL (expert_neg)": ("odirl", {"correction": "expert_neg", "alpha": None}),
+    # The paper's form with the other DD estimators (not the paper's: issue #13, docs/dd-estimators.md).
+    "ODIRL (paper, replay DD)": ("odirl", {"dd_estimator": "replay"}),
+    "ODIRL (paper, classifiers+support DD)": ("odirl", {"dd_estimator": "classifiers+support"}),
+    "ODIRL (expert_neg, replay DD)": ("odirl", {"correction": "expert_neg", "alpha": None, "dd_estimator": "replay"}),
+    "ODIRL (consistent, replay DD)": ("odirl", {"correction": "consistent", "alpha": None, "dd_estimator": "replay"}),
+    # The alpha ablation (the paper's Fig. 6; alpha 0 is AIRL, 100 is "ODIRL (paper)"): sb3_odirl/benchmark/ablation.py.
+    "ODIRL (paper, alpha 1)": ("odirl", {"alpha": 1.0}),
+    "ODIRL (paper, alpha 10)": ("odirl", {"alpha": 10.0}),
+    # The closest published peer (sb3_odirl/dynail.py): eta * clip(DD) on every logit, no source rollouts.
+    "DYNAIL": ("dynail", {}),
+    # The oracle: PPO with the same settings on the target's ground-truth reward. How far the
+    # generator gets in this budget when the reward is the task's own (no demonstrations).
+    "PPO (ground truth)": ("ppo", {}),
+    # The upper reference for any learned reward in a target: AIRL on a *target* expert's
+    # demonstrations (no shift between demonstrations and training; OdirlPointMaze only).
+    "AIRL (target demonstrations)": ("airl", {"demonstrations": "target"}),
+    # Behaviour cloning of the generator's policy (no env steps; its budget counts demonstration samples).
+    "BC": ("bc", {}),
+    "BC (target demonstrations)": ("bc", {"demonstrations": "target"}),
+    # The paper's "AIRL on source": AIRL in the source with ODIRL's source steps, its g(s) moved to a
+    # fresh PPO in the target; "(Nx)" with the pair's r times the updates per source transition.
+    "AIRL on source": ("airl_on_source", {}),
+    "AIRL on source (Nx)": ("airl_on_source", {"update_multiplier": "r"}),
+    # Reward re-training, the test of a learned reward rather than of its generator: a fresh PPO
+    # (the oracle's settings) in the target on the frozen g(s) of that method's run of the same
+    # seed in the same benchmark folder (learned_reward_env); compare with "PPO (ground truth)".
+    "AIRL (reward re-trained)": ("retrain", {"reward_of": "AIRL"}),
+    "ODIRL (paper, reward re-trained)": ("retrain", {"reward_of": "ODIRL (paper)"}),
+    "DYNAIL (reward re-trained)": ("retrain", {"reward_of": "DYNAIL"}),
+}
+#: What ``make demo`` runs: the baseline and the paper's form, one per core (``--methods`` adds others).
+DEMO_METHODS = ("AIRL", "ODIRL (paper)")
+
+
+def train_and_evaluate(
+    label: str,
+    seed: int,
+    n_timesteps: int | None,
+    n_evals: int,
+    n_episodes: int,
+    out_dir: str,
+    overrides: dict[str, Any] | None = None,
+    exact_dd: bool = False,
+    env_id: str = ENV_ID,
+    checkpoint_dir: str | None = None,
+) -> dict[str, Any]:
+    """Train one method in ``env_id`` (a target); evaluate it there ``n_evals`` times during training.
+
+    Runs in a worker. On the maze it also records the learned g(s) over the maze and
+    the DD diagnostics; with ``exact_dd`` (a diagnostic, not a method: it needs both
+    domains' simulators), ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
+
+    With ``checkpoint_dir``, the run is checkpointed there at every evaluation point
+    (:func:`checkpoint_for`) and, if a checkpoint of the same run and settings is there,
+    resumed from it: the evaluations made before are kept as they were, and ``resumed``
+    lists the target steps (and demonstration samples for BC) each resume started from.
+    """
+    import torch as th
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_odirl import AIRL, BC, DYNAIL, GAIL, ODIRL
+    from sb3_odirl.benchmark.evaluation import evaluate
+    from sb3_odirl.reward_env import learned_reward_env
+    from sb3_odirl.transfer import AIRLOnSource
+    from sb3_odirl.zoo_config import model_kwargs
+
+    th.set_num_threads(1)
+    algo, method_overrides = METHODS[label]
+    pair_name = odirl_envs.pair_of(env_id).name
+    maze = pair_name in ("OdirlPointMaze", "OdirlPointMazeHardExploration")
+    if exact_dd and env_id != HARD_MAZE_ID:
+        raise ValueError(f"exact_dd replays transitions in {HARD_MAZE_ID} only, not in {env_id}.")
+    budget, policy, kwargs = model_kwargs("ppo" if algo in ("airl_on_source", "retrain") else algo, env_id)
+    kwargs.update({k: v for k, v in method_overrides.items()})
+    kwargs.update(overrides or {})
+    if kwargs.get("alpha", 0) is None:
+        kwargs.pop("alpha")
+    budget = n_timesteps or budget
+    settings = {"algo": algo, "kwargs": json.loads(json.dumps(kwargs, sort_keys=True, default=repr)), "budget": budget}
+    if kwargs.get("demonstrations") in ("source", "target"):  # which of the pair's bundled sets
+        kwargs["demonstrations"] = odirl_envs.load_demonstrations(env_id, kwargs["demonstrations"])
+    started = time.time()
+    if algo == "ppo":
+        env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        model: Any = PPO(policy, env, seed=seed, **kwargs)
+        per_round = model.n_steps * env.num_envs
+    elif algo == "bc":
+        model = BC(policy, env_id, seed=seed, **kwargs)
+        per_round = model.batch_size
+    elif algo == "retrain":
+        reward_of = kwargs.pop("reward_of")
+        learned = load_run_model(out_dir, reward_of, seed, label)
+        env = learned_reward_env(learned, env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        model = PPO(policy, env, seed=seed, **kwargs)
+        per_round = model.n_steps * env.num_envs
+    elif algo == "airl_on_source":  # the target generator is the PPO oracle's; the source AIRL is airl.yml's
+        pair = odirl_envs.pair_of(env_id)
+        multiplier = kwargs.pop("update_multiplier", 1)
+        ppo_kwargs = kwargs
+        per_round = ppo_kwargs["n_steps"] * ppo_kwargs.get("n_envs", 1)
+        source_steps = (budget // per_round * per_round) // pair.source_ratio  # what ODIRL takes for this budget
+        model = AIRLOnSource(
+            policy,
+            env_id,
+            source_steps=int(source_steps),
+            update_multiplier=pair.source_ratio if multiplier == "r" else int(multiplier),
+            airl_kwargs=model_kwargs("airl", pair.source_id)[2],
+            ppo_kwargs=ppo_kwargs,
+            seed=seed,
+        )
+    else:
+        model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL}[algo](
+            policy, env_id, seed=seed, **kwargs
+        )
+        per_round = model.trainer.gen_train_timesteps
+    rounds = budget // per_round
+    points = sorted({max(1, round(rounds * (i + 1) / n_evals)) for i in range(n_evals)})
+    history: list[dict[str, Any]] = []
+    done, train_s_before, resumed = 0, 0.0, []
+    ckpt = None
+    if checkpoint_dir is not None:
+        settings.update(points=points, n_episodes=n_episodes, exact_dd=exact_dd)
+        ckpt = checkpoint_for(checkpoint_dir, label, seed, env_id, settings)
+        progress = ckpt.load()
+        if progress is not None:
+            model = ckpt.restore(model, progress)
+            history, done, train_s_before = progress["history"], progress["points_done"], progress["train_s"]
+            step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
+            resumed = [*progress["resumed"], {"from_target_steps": model.num_timesteps, **step}]
+    if exact_dd and isinstance(model, ODIRL):
+        model.dynamics.dd = ExactMazeDD()  # type: ignore[method-assign]
+    result = None
+    for point in points:
+        if point <= done:  # evaluated before the run was interrupted
+            continue
+        # SB3's PPO restarts its step counter on each learn() unless told not to; our facades continue.
+        model.learn(
+            (point - done) * per_round, **({"reset_num_timesteps": False} if algo in ("ppo", "retrain") else {})
+        )
+        done = point
+        result = evaluate(model, env_id, n_episodes)
+        step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
+        history.append({"target_steps": model.num_timesteps, **step, **result.summary()})
+        if ckpt is not None:
+            progress = {"history": history, "points_done": done, "resumed": resumed}
+            ckpt.save(model, {**progress, "train_s": train_s_before + time.time() - started})
+    if result is None:  # every point was done before the interruption: the trajectories of the last one
+        result = evaluate(model, env_id, n_episodes)
+    train_s = train_s_before + time.time() - started
+    diagnostics = dd_diagnostics(model) if isinstance(model, ODIRL) else {}
+    model.save(run_model_path(out_dir, label, seed))
+    return {
+        "label": label,
+        "env_id": env_id,
+        "seed": seed,
+        "history": history,
+        "final": history[-1],
+        "xy": result.xy,
+        "reward_grid": reward_grid(model)
+        if maze and algo in ("airl", "odirl", "dynail", "airl_on_source")
+        else None,  # g(s)
+        "source_steps": getattr(model, "source_steps", 0),
+        "replay_steps": getattr(model, "replay_steps", 0),  # target simulator steps of DD replays, not rollouts
+        "wall_s": round(train_s, 1),
+        "dd": diagnostics,
+        "resumed": resumed,
+    }
+
+
+def run_model_path(models_dir: str | os.PathLike, label: str, seed: int) -> pathlib.Path:
+    """Where :func:`train_and_evaluate` saves the model of one run."""
+    tag = label.replace(" ", "_").replace("(", "").replace(")", "")
+    return pathlib.Path(models_dir) / f"{tag}_seed{seed}.zip"
+
+
+def load_run_model(models_dir: str | os.PathLike, label: str, seed: int, needed_by: str) -> Any:
+    """The saved model of the run ``label`` / ``seed`` in ``models_dir``, loaded with its method's class."""
+    from sb3_odirl import AIRL, DYNAIL, GAIL, ODIRL
+
+    path = run_model_path(models_dir, label, seed)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{needed_by!r} re-trains the reward of the run {label!r} seed {seed}, but its model {path} is missing: "
+            f"run {label!r} seed {seed} in the same benchmark folder first."
+        )
+    return {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL}[METHODS[label][0]].load(path)
+
+
+def checkpoint_for(
+    checkpoint_dir: str | os.PathLike, label: str, seed: int, env_id: str, settings: dict[str, Any]
+) -> Any:
+    """The :class:`~sb3_odirl.benchmark.checkpoint.RunCheckpoint` of one run (method, seed, env)."""
+    from sb3_odirl.benchmark.checkpoint import RunCheckpoint
+
+    name = f"{env_id}_{label}_seed{seed}".replace(" ", "_").replace("(", "").replace(")", "")
+    return RunCheckpoint(pathlib.Path(checkpoint_dir) / name, settings)
