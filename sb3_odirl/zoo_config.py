@@ -71,10 +71,18 @@ def load_hyperparams(
     parent = params.pop(INHERIT_KEY, None)
     if parent is not None:
         params = {**load_hyperparams(parent, env_id, path.with_name(f"{parent}.yml"), evaluate), **params}
-    for key in _EVALUATED_KEYS if evaluate else ():
+    return evaluate_expressions(params) if evaluate else params
+
+
+def evaluate_expressions(params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` with rl-zoo's string expressions evaluated (``policy_kwargs: "dict(net_arch=[64])"``).
+
+    Same convention as rl_zoo3: these keys may hold Python expressions such as
+    ``"dict(net_arch=[256, 256], activation_fn=nn.Tanh)"``; only ``dict``, ``nn`` and ``th`` are in scope.
+    """
+    params = dict(params)
+    for key in _EVALUATED_KEYS:
         if isinstance(params.get(key), str):
-            # Same convention as rl_zoo3: these keys hold Python expressions such as
-            # "dict(net_arch=[256, 256], activation_fn=nn.Tanh)".
             params[key] = eval(params[key], {"__builtins__": {}}, {"dict": dict, "nn": th.nn, "th": th})
     return params
 

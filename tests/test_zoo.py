@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch as th
 import yaml
 
 from sb3_odirl.zoo import ConfigError, constructor_params, resolved_config, zoo_argv
@@ -142,3 +143,12 @@ def test_zoo_yaml_key_selects_the_dd_estimator(tmp_path):
 
     model = ODIRL.load(logs / "odirl" / f"{MAZE}_1" / f"{MAZE}.zip")
     assert model.trainer.dd_estimator == "replay" and model.replay_steps > 0 and model.source_steps == 0
+
+
+def test_string_expressions_are_evaluated_as_rl_zoo_does():
+    from sb3_odirl.zoo_config import evaluate_expressions
+
+    params = evaluate_expressions({"policy_kwargs": "dict(activation_fn=nn.ReLU, net_arch=[8])", "gamma": 0.9})
+    assert params == {"policy_kwargs": {"activation_fn": th.nn.ReLU, "net_arch": [8]}, "gamma": 0.9}
+    with pytest.raises(NameError):  # nothing but dict, nn and th is in scope
+        evaluate_expressions({"policy_kwargs": "open('x')"})

@@ -13,3 +13,11 @@ OdirlHalfCheetah-target-v0:
 
 OdirlAnt-target-v0:
   inherit: airl
+
+# In the locomotion SOURCES, on their own demonstrations (no dynamics shift): GAIL beside
+# AIRL where imitation should work (issue #12).
+OdirlHalfCheetah-source-v0:
+  inherit: airl
+
+OdirlAnt-source-v0:
+  inherit: airl

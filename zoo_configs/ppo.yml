@@ -18,3 +18,11 @@ OdirlHalfCheetah-target-v0:
 
 OdirlAnt-target-v0:
   inherit: generator
+
+# In the locomotion SOURCES: the generator's ceiling where the demonstrations were recorded
+# (the reference beside AIRL and GAIL in the source, issue #12).
+OdirlHalfCheetah-source-v0:
+  inherit: generator
+
+OdirlAnt-source-v0:
+  inherit: generator

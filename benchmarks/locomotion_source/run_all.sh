@@ -2,7 +2,7 @@
 # Issue #12, step 2: settings under which adversarial imitation imitates in the locomotion SOURCES
 # (no dynamics shift). Candidates are tried on tuning seeds 100-101 only, through --set overrides;
 # the winner goes into zoo_configs (generator.yml / airl.yml), and only then run the report seeds:
-#   bash benchmarks/locomotion_source/run_all.sh tune HalfCheetah   # one worker per pair and core
+#   bash benchmarks/locomotion_source/run_all.sh tune HalfCheetah [candidate]   # one worker per pair and core
 #   bash benchmarks/locomotion_source/run_all.sh tune Ant
 #   bash benchmarks/locomotion_source/run_all.sh report HalfCheetah # seeds 0-2 with the zoo_configs settings
 # Resumable: finished runs are skipped, a killed run continues from its last evaluation point.
@@ -14,28 +14,40 @@ PAIR=${2:?HalfCheetah or Ant}
 ENV=Odirl${PAIR}-source-v0
 N=${N:-3000000}   # tuning budget per run (the issue allows up to 5M)
 compare() { "$PY" -m sb3_odirl.benchmark.compare --env "$ENV" --evals 10 --episodes 5 "$@"; }
+CAND=${3:-imitation_tuned}
 # Candidate "imitation_tuned": imitation's tuned_hps for seals HalfCheetah / Ant (README, design
 # notes: figures, not code), with the normalization its recipes use (normalize_reward_output,
 # normalize_policy_features; the reward net's input RunningNorm is on by default).
-case "$PAIR" in
-  HalfCheetah)
+# Candidate "zoo_ppo": rl-baselines3-zoo's tuned PPO for HalfCheetah-v3 (its hyperparams/ppo.yml:
+# log_std_init -2, 256x256 ReLU, 1 env x 512 steps, 20 epochs, lr 2.06e-5, gamma 0.98), whose
+# small initial std keeps -log pi from swamping f in AIRL's logit (issue #12); its VecNormalize is
+# replaced by the same normalization options; 16 discriminator updates of 512 + 512 per round.
+case "$PAIR:$CAND" in
+  HalfCheetah:imitation_tuned)
     GEN=(n_envs=8 n_steps=1024 batch_size=64 n_epochs=5 learning_rate=4.7e-4 gamma=0.95 gae_lambda=0.95
          clip_range=0.1 ent_coef=5.5e-4 vf_coef=0.11 max_grad_norm=0.8 "policy_kwargs={net_arch: [32, 32]}")
     DISC=(demo_batch_size=2048 gen_replay_buffer_capacity=512 n_disc_updates_per_round=16)
     ;;
-  Ant)
+  HalfCheetah:zoo_ppo)
+    GEN=(n_envs=1 n_steps=512 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  Ant:imitation_tuned)
     GEN=(n_envs=8 n_steps=1024 batch_size=16 n_epochs=10 learning_rate=3.2e-5 gamma=0.995 gae_lambda=0.8
          clip_range=0.3 "policy_kwargs={net_arch: [64, 64]}")
     DISC=(demo_batch_size=8192 gen_replay_buffer_capacity=8192 n_disc_updates_per_round=16)
     ;;
-  *) echo "unknown pair $PAIR" >&2; exit 2 ;;
+  *) echo "unknown pair or candidate $PAIR $CAND" >&2; exit 2 ;;
 esac
 NORM=(normalize_reward_output=true normalize_policy_features=true)
 case "${1:?tune or report}" in
   tune)
-    out=benchmarks/tuning/locomotion_source/${PAIR}_imitation_tuned
-    compare --seeds 100,101 -n "$N" --methods AIRL GAIL --out "$out" --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}"
-    compare --seeds 100,101 -n "$N" --methods "PPO (ground truth)" --out "$out" --set "${GEN[@]}"
+    out=benchmarks/tuning/locomotion_source/${PAIR}_${CAND}
+    [ "$N" = 3000000 ] || out=${out}_$N
+    compare --seeds "${SEEDS:-100,101}" -n "$N" --methods AIRL GAIL --out "$out" --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}"
+    compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" --set "${GEN[@]}" normalize_policy_features=true
     ;;
   report)
     compare --seeds 0,1,2 --methods AIRL GAIL "PPO (ground truth)" --out "benchmarks/locomotion_source/${PAIR}"

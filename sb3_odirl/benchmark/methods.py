@@ -87,10 +87,11 @@ def train_and_evaluate(
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_odirl import AIRL, BC, DYNAIL, GAIL, ODIRL
+    from sb3_odirl.adversarial import with_normalized_features
     from sb3_odirl.benchmark.evaluation import evaluate
     from sb3_odirl.reward_env import learned_reward_env
     from sb3_odirl.transfer import AIRLOnSource
-    from sb3_odirl.zoo_config import model_kwargs
+    from sb3_odirl.zoo_config import evaluate_expressions, model_kwargs
 
     th.set_num_threads(1)
     algo, method_overrides = METHODS[label]
@@ -100,7 +101,7 @@ def train_and_evaluate(
         raise ValueError(f"exact_dd replays transitions in {HARD_MAZE_ID} only, not in {env_id}.")
     budget, policy, kwargs = model_kwargs("ppo" if algo in ("airl_on_source", "retrain") else algo, env_id)
     kwargs.update({k: v for k, v in method_overrides.items()})
-    kwargs.update(overrides or {})
+    kwargs.update(evaluate_expressions(overrides or {}))  # --set policy_kwargs="dict(...)" as in a YAML file
     if kwargs.get("alpha", 0) is None:
         kwargs.pop("alpha")
     budget = n_timesteps or budget
@@ -108,6 +109,9 @@ def train_and_evaluate(
     if kwargs.get("demonstrations") in ("source", "target"):  # which of the pair's bundled sets
         kwargs["demonstrations"] = odirl_envs.load_demonstrations(env_id, kwargs["demonstrations"])
     started = time.time()
+    if algo in ("ppo", "retrain", "airl_on_source") and kwargs.pop("normalize_policy_features", False):
+        # The facades' option, for the plain-PPO generators too (one --set for every method of a candidate).
+        kwargs["policy_kwargs"] = with_normalized_features(kwargs.get("policy_kwargs"))
     if algo == "ppo":
         env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
         model: Any = PPO(policy, env, seed=seed, **kwargs)
