@@ -22,6 +22,8 @@ CAND=${3:-imitation_tuned}
 # log_std_init -2, 256x256 ReLU, 1 env x 512 steps, 20 epochs, lr 2.06e-5, gamma 0.98), whose
 # small initial std keeps -log pi from swamping f in AIRL's logit (issue #12); its VecNormalize is
 # replaced by the same normalization options; 16 discriminator updates of 512 + 512 per round.
+# Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
+# demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
   HalfCheetah:imitation_tuned)
     GEN=(n_envs=8 n_steps=1024 batch_size=64 n_epochs=5 learning_rate=4.7e-4 gamma=0.95 gae_lambda=0.95
@@ -33,6 +35,12 @@ case "$PAIR:$CAND" in
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  HalfCheetah:zoo_ppo_bc)   # the same, the generator starting from behaviour cloning (as on the paper's maze)
+    GEN=(n_envs=1 n_steps=512 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16 bc_pretrain_samples=1000000)
     ;;
   Ant:imitation_tuned)
     GEN=(n_envs=8 n_steps=1024 batch_size=16 n_epochs=10 learning_rate=3.2e-5 gamma=0.995 gae_lambda=0.8
