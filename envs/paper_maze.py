@@ -226,6 +226,7 @@ class RouteController:
       in both domains.
 
     :param opening_x: the x at which the route passes the wall.
+    :param goal: where the route heads once below the wall, and stays (default the task's goal).
     :param noise_std: std of the Gaussian action noise (0: deterministic).
     :param seed: seed of the noise.
     :param kp: proportional gain.
@@ -233,9 +234,16 @@ class RouteController:
     """
 
     def __init__(
-        self, opening_x: float, noise_std: float = 0.0, seed: int | None = None, kp: float = 10.0, kd: float = 1.0
+        self,
+        opening_x: float,
+        noise_std: float = 0.0,
+        seed: int | None = None,
+        kp: float = 10.0,
+        kd: float = 1.0,
+        goal: tuple[float, float] = GOAL,
     ) -> None:
         self.opening_x, self.noise_std, self.kp, self.kd = opening_x, noise_std, kp, kd
+        self.goal = np.asarray(goal, dtype=np.float64)
         self.rng = np.random.default_rng(seed)
 
     def waypoint(self, xy: np.ndarray) -> np.ndarray:
@@ -245,7 +253,7 @@ class RouteController:
             if x < self.opening_x - 0.03:
                 return np.array([self.opening_x, 0.45])
             return np.array([self.opening_x, 0.15])
-        return np.array(GOAL)
+        return self.goal
 
     def __call__(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """The action for flat observation ``(x, y, vx, vy)``."""

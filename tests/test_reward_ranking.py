@@ -15,11 +15,14 @@ def fake_model(reward_of_xy):
 
 def test_routes_are_the_detour_the_blocked_source_route_and_parking_above_the_goal():
     r = routes()
-    assert set(r) == {"detour", "source route", "park above goal"}
+    assert set(r) == {"detour", "source route", "park above goal", "round the wall, to the bottom-right corner"}
     assert all(len(v["acts"]) == 300 for v in r.values())  # the fixed horizon
     np.testing.assert_allclose(r["detour"]["next_obs"][-1][:2], [0.0, 0.0], atol=0.02)  # at the goal
     for blocked in ("source route", "park above goal"):
         assert r[blocked]["next_obs"][-1][1] > 0.3  # stopped above the wall
+    np.testing.assert_allclose(
+        r["round the wall, to the bottom-right corner"]["next_obs"][-1][:2], [0.65, -0.05], atol=0.03
+    )
     assert r["detour"]["true_return"] > r["park above goal"]["true_return"] > r["source route"]["true_return"]
 
 

@@ -8,7 +8,9 @@ scripted routes (:class:`odirl_envs.paper_maze.RouteController`) run in the targ
 - ``source route``: the source expert's way (x = 0.3), blocked by the longer wall, ends pressed
   against it;
 - ``park above goal``: straight down (x = 0), blocked by the wall right above the goal, where
-  AIRL's and ODIRL's generators end (true return about -107).
+  AIRL's and ODIRL's generators end (true return about -107);
+- ``round the wall, to the bottom-right corner``: the detour, then to the corner right of the
+  goal, where some generators end (true return about -190).
 
 Each trained model's learned reward (``model.reward(..., shaped=False)``: g(s) for the AIRL
 family) is summed along each route, discounted with the generator's gamma; a reward that is right
@@ -31,6 +33,8 @@ import numpy as np
 from sb3_odirl.benchmark.table import load_runs
 
 TARGET_ID = "OdirlPointMaze-target-v1"
+#: Where some generators end after going round the wall (the arena's corner right of the goal).
+BOTTOM_RIGHT = (0.65, -0.05)
 #: The methods whose reward is ranked (the AIRL family: a state-only g(s)).
 LABELS = (
     "AIRL (target demonstrations)",
@@ -46,11 +50,17 @@ LABELS = (
 
 def routes(env_id: str = TARGET_ID, seed: int = 10_000) -> dict[str, dict[str, Any]]:
     """The three scripted routes' transitions in ``env_id`` (deterministic), with their true returns."""
-    from odirl_envs.paper_maze import DETOUR_ROUTE_X, SOURCE_ROUTE_X, RouteController
+    from odirl_envs.paper_maze import DETOUR_ROUTE_X, GOAL, SOURCE_ROUTE_X, RouteController
 
     out = {}
-    for name, x in (("detour", DETOUR_ROUTE_X), ("source route", SOURCE_ROUTE_X), ("park above goal", 0.0)):
-        env, controller = gym.make(env_id), RouteController(x)
+    plans = (
+        ("detour", DETOUR_ROUTE_X, GOAL),
+        ("source route", SOURCE_ROUTE_X, GOAL),
+        ("park above goal", 0.0, GOAL),
+        ("round the wall, to the bottom-right corner", DETOUR_ROUTE_X, BOTTOM_RIGHT),
+    )
+    for name, x, goal in plans:
+        env, controller = gym.make(env_id), RouteController(x, goal=goal)
         obs, _ = env.reset(seed=seed)
         path, acts, ret, done = [obs], [], 0.0, False
         while not done:
