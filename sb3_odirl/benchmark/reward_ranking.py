@@ -118,22 +118,36 @@ def rank(folders: list[str], models_root: str, labels: tuple[str, ...] = LABELS)
     return results
 
 
+ROUND, PARK = "round the wall, to the bottom-right corner", "park above goal"
+
+
 def table(results: dict[str, Any]) -> str:
-    """Markdown: per method, how many seeds' rewards rank the detour first, and the routes' mean learned returns."""
+    """The ranking as a markdown table, one row per method.
+
+    Per method: on how many seeds the reward ranks the detour first, and going round the wall
+    (even to the wrong corner) above parking above the goal; the routes' mean learned returns.
+    """
     names = list(results["true_returns"])
+    true = results["true_returns"]
     lines = [
-        "| reward of | seeds | detour ranked first | " + " | ".join(f"learned return: {n}" for n in names) + " |",
-        "|---|---|---|" + "---|" * len(names),
-        "| the true reward | - | yes | " + " | ".join(f"{results['true_returns'][n]:.1f}" for n in names) + " |",
+        "| reward of | seeds | detour ranked first | round the wall above parking | "
+        + " | ".join(f"learned return: {n}" for n in names)
+        + " |",
+        "|---|---|---|---|" + "---|" * len(names),
+        f"| the true reward | - | yes | {'yes' if true[ROUND] > true[PARK] else 'no'} | "
+        + " | ".join(f"{true[n]:.1f}" for n in names)
+        + " |",
     ]
     for label in LABELS:
         seeds = results["methods"].get(label)
         if not seeds:
             continue
         first = sum(s["first"] == "detour" for s in seeds.values())
+        round_first = sum(s["learned"][ROUND] > s["learned"][PARK] for s in seeds.values())
         means = [np.mean([s["learned"][n] for s in seeds.values()]) for n in names]
+        n = len(seeds)
         lines.append(
-            f"| {label} | {len(seeds)} | {first} of {len(seeds)} | " + " | ".join(f"{m:.1f}" for m in means) + " |"
+            f"| {label} | {n} | {first} of {n} | {round_first} of {n} | " + " | ".join(f"{m:.1f}" for m in means) + " |"
         )
     return "\n".join(lines)
 
