@@ -29,7 +29,8 @@ demo: $(STAMP)
 
 # A subset of the paper's comparison on its maze (python -m sb3_odirl.benchmark OdirlPointMaze runs all
 # of it): the upper reference, AIRL, ODIRL (paper), DYNAIL and ODIRL with the replay DD on seeds 0-1,
-# two runs at a time, resumable; results in runs/bench/, then the table. About 35 min on 2 cores.
+# 12 runs (AIRL in the source too), two at a time, resumable; results in runs/bench/, then the table.
+# Estimated from the committed runs' wall times at about 35-40 min on 2 cores.
 BENCH_METHODS ?= "AIRL (target demonstrations)" AIRL "ODIRL (paper)" DYNAIL "ODIRL (paper, replay DD)"
 bench: $(STAMP)
 	$(PY) -m sb3_odirl.benchmark OdirlPointMaze --root runs/bench --seeds 0,1 --methods $(BENCH_METHODS)
