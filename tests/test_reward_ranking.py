@@ -32,3 +32,21 @@ def test_a_reward_that_rises_to_the_goal_ranks_the_detour_first_and_one_that_ris
     assert max(towards_goal, key=towards_goal.get) == "detour"
     upwards = learned_returns(fake_model(lambda xy: xy[:, 1]), r, gamma=0.99)
     assert max(upwards, key=upwards.get) != "detour"
+
+
+def test_the_ranking_reports_what_a_fresh_ppo_did_on_each_reward_and_on_the_true_one(tmp_path):
+    import json
+
+    from sb3_odirl.benchmark.reward_ranking import rank, table
+
+    def run_json(label, seed, reached):
+        final = {"target_steps": 1, "return_mean": -1.0, "reached_rate": reached}
+        return {"label": label, "env_id": "OdirlPointMaze-target-v1", "seed": seed, "history": [final], "final": final}
+
+    for label, seed, reached in (("AIRL (reward re-trained)", 0, 1.0), ("AIRL (reward re-trained)", 1, 0.0)):
+        (tmp_path / f"{label.replace(' ', '_')}_seed{seed}.json").write_text(json.dumps(run_json(label, seed, reached)))
+    (tmp_path / "PPO_(ground_truth)_seed0.json").write_text(json.dumps(run_json("PPO (ground truth)", 0, 0.0)))
+    results = rank([str(tmp_path)], str(tmp_path / "no_models"))
+    assert results["retrained"] == {"AIRL": {"0": 1.0, "1": 0.0}}
+    assert results["oracle"] == "0 of 1 (PPO on it)" and results["methods"] == {}
+    assert "| the true reward | - | yes | no | 0 of 1 (PPO on it) |" in table(results)

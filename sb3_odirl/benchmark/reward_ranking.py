@@ -92,15 +92,25 @@ def learned_returns(model: Any, routes_: dict[str, dict[str, Any]], gamma: float
 def rank(folders: list[str], models_root: str, labels: tuple[str, ...] = LABELS) -> dict[str, Any]:
     """Per method and seed: the learned returns of the routes, and whether the detour comes first."""
     from sb3_odirl.benchmark.ablation import models_dir
-    from sb3_odirl.benchmark.methods import load_run_model, run_model_path
+    from sb3_odirl.benchmark.methods import METHODS, load_run_model, run_model_path
 
     routes_ = routes()
     results: dict[str, Any] = {
         "true_returns": {n: r["true_return"] for n, r in routes_.items()},
         "methods": {},
     }
-    for run in load_runs(folders):
-        if run["label"] not in labels or run["env_id"] != TARGET_ID:
+    retrained_of = {kw["reward_of"]: label for label, (algo, kw) in METHODS.items() if algo == "retrain"}
+    runs = [r for r in load_runs(folders) if r["env_id"] == TARGET_ID]
+    oracle = {str(r["seed"]): r["final"]["reached_rate"] for r in runs if r["label"] == "PPO (ground truth)"}
+    if oracle:
+        results["oracle"] = f"{sum(v >= 0.9 for v in oracle.values())} of {len(oracle)} (PPO on it)"
+    for run in runs:  # a fresh PPO trained on the frozen reward alone (the "(reward re-trained)" methods)
+        of = next((m for m, label in retrained_of.items() if label == run["label"]), None)
+        if of is not None:
+            retrained = results.setdefault("retrained", {}).setdefault(of, {})
+            retrained[str(run["seed"])] = run["final"]["reached_rate"]
+    for run in runs:
+        if run["label"] not in labels:
             continue
         for folder in folders:
             models = models_dir(models_root, folder)
@@ -129,12 +139,18 @@ def table(results: dict[str, Any]) -> str:
     """
     names = list(results["true_returns"])
     true = results["true_returns"]
+    retrained = results.get("retrained", {})
+
+    def reaching(seeds: dict[str, float] | None) -> str:
+        return "-" if not seeds else f"{sum(v >= 0.9 for v in seeds.values())} of {len(seeds)}"
+
+    oracle = results.get("oracle", "see PPO (ground truth)")
     lines = [
-        "| reward of | seeds | detour ranked first | round the wall above parking | "
+        "| reward of | seeds | detour ranked first | round the wall above parking | fresh PPO on it reaches the goal | "
         + " | ".join(f"learned return: {n}" for n in names)
         + " |",
-        "|---|---|---|---|" + "---|" * len(names),
-        f"| the true reward | - | yes | {'yes' if true[ROUND] > true[PARK] else 'no'} | "
+        "|---|---|---|---|---|" + "---|" * len(names),
+        f"| the true reward | - | yes | {'yes' if true[ROUND] > true[PARK] else 'no'} | {oracle} | "
         + " | ".join(f"{true[n]:.1f}" for n in names)
         + " |",
     ]
@@ -147,7 +163,9 @@ def table(results: dict[str, Any]) -> str:
         means = [np.mean([s["learned"][n] for s in seeds.values()]) for n in names]
         n = len(seeds)
         lines.append(
-            f"| {label} | {n} | {first} of {n} | {round_first} of {n} | " + " | ".join(f"{m:.1f}" for m in means) + " |"
+            f"| {label} | {n} | {first} of {n} | {round_first} of {n} | {reaching(retrained.get(label))} | "
+            + " | ".join(f"{m:.1f}" for m in means)
+            + " |"
         )
     return "\n".join(lines)
 
