@@ -73,6 +73,7 @@ def draw(data: dict[float, dict[str, Any]], out: str | pathlib.Path) -> None:
     import matplotlib.pyplot as plt
 
     from sb3_odirl.benchmark.demo import draw_paper_maze_walls
+    from sb3_odirl.benchmark.figures import save_figure
 
     fig = plt.figure(figsize=(3.2 * len(data), 6.4))
     grid = fig.add_gridspec(2, len(data), height_ratios=[1.3, 1])
@@ -100,11 +101,7 @@ def draw(data: dict[float, dict[str, Any]], out: str | pathlib.Path) -> None:
     ax.set_ylim(-0.05, 1.05)
     ax.set_title("dots: seeds; bar: mean. Red paths: target, purple: source (deterministic policy)", fontsize=9)
     fig.suptitle(f"{TARGET_ID}: ODIRL (paper) against alpha", fontsize=10)
-    fig.tight_layout()
-    out = pathlib.Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
 
 
 def main(argv: list[str] | None = None) -> None:

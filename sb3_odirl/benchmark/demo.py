@@ -69,6 +69,8 @@ def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from sb3_odirl.benchmark.figures import save_figure
+
     env_id = results[0]["env_id"]
     paper = odirl_envs.pair_of(env_id).name == "OdirlPointMaze"
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), squeeze=False)
@@ -88,10 +90,7 @@ def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
         ax.set_xticks([])
         ax.set_yticks([])
     fig.suptitle(f"{env_id}: learned g(s) (red: wall only in the target), target trajectories")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def table(results: list[dict[str, Any]], expert: dict[str, Any]) -> str:

@@ -76,6 +76,13 @@ def draw_curves(runs: list[dict[str, Any]], metric: str, path: str | pathlib.Pat
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_title(title or f"{env_id}: mean over seeds, min-max shaded", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    save_figure(fig, path)
+
+
+def save_figure(fig: Any, path: str | pathlib.Path) -> None:
+    """Lay out ``fig``, write it as a PNG at ``path`` (folders made as needed) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
