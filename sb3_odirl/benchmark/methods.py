@@ -199,10 +199,14 @@ def train_and_evaluate(
     }
 
 
+def file_tag(label: str) -> str:
+    """A method label as it appears in model and checkpoint names: spaces to ``_``, no parentheses."""
+    return label.replace(" ", "_").replace("(", "").replace(")", "")
+
+
 def run_model_path(models_dir: str | os.PathLike, label: str, seed: int) -> pathlib.Path:
     """Where :func:`train_and_evaluate` saves the model of one run."""
-    tag = label.replace(" ", "_").replace("(", "").replace(")", "")
-    return pathlib.Path(models_dir) / f"{tag}_seed{seed}.zip"
+    return pathlib.Path(models_dir) / f"{file_tag(label)}_seed{seed}.zip"
 
 
 def load_run_model(models_dir: str | os.PathLike, label: str, seed: int, needed_by: str) -> Any:
@@ -224,5 +228,5 @@ def checkpoint_for(
     """The :class:`~sb3_odirl.benchmark.checkpoint.RunCheckpoint` of one run (method, seed, env)."""
     from sb3_odirl.benchmark.checkpoint import RunCheckpoint
 
-    name = f"{env_id}_{label}_seed{seed}".replace(" ", "_").replace("(", "").replace(")", "")
+    name = f"{file_tag(env_id)}_{file_tag(label)}_seed{seed}"
     return RunCheckpoint(pathlib.Path(checkpoint_dir) / name, settings)
