@@ -41,6 +41,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from tqdm.auto import tqdm
 
 import odirl_envs
+from sb3_odirl.step_reward import StepReward
 from sb3_odirl.validation import (
     TrainingDivergedError,
     check_batch,
@@ -265,7 +266,9 @@ class AdversarialAlgorithm:
             # The generator's reward only: imitation's RewardVecEnvWrapper calls reward_fn for each
             # step's reward; the discriminator keeps training the raw net.
             self.generator_reward_norm = NormalizedRewardNet(self.trainer.reward_train, RunningNorm)
-            self.trainer.venv_wrapped.reward_fn = self.generator_reward_norm.predict_processed
+        # The same reward imitation's trainer wired in (reward_train.predict_processed), computed
+        # without its per-call mode switches, which dominate a one-env rollout (step_reward.py).
+        self.trainer.venv_wrapped.reward_fn = StepReward(self.generator_reward_norm or self.trainer.reward_train)
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
 

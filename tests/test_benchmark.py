@@ -53,6 +53,21 @@ def test_speed_benchmark_writes_its_json(tmp_path):
     assert result["provenance"]["commit"]
 
 
+def test_step_reward_mode_times_both_reward_paths_with_the_overrides(tmp_path):
+    out = tmp_path / "speed.json"
+    main(
+        ["--pairs", "OdirlPointMazeHardExploration", "--rounds", "1", "--repeats", "1", "--dd-rounds", "0"]
+        + ["--step-reward", "--set", "n_envs=1", "n_steps=128", "--out", str(out)]
+    )
+    result = json.loads(out.read_text())
+    runs = {r["method"]: r for r in result["runs"]}
+    assert list(runs) == ["PPO", "AIRL", "AIRL (predict_processed)"]
+    assert {r["target_steps"] for r in runs.values()} == {128}  # one env x 128 steps, as overridden
+    for method in ("AIRL", "AIRL (predict_processed)"):
+        assert runs[method]["share"]["learned_reward"] > 0
+    assert result["overrides"] == ["n_envs=1", "n_steps=128"] and result["dd_quality"] == []
+
+
 def test_median_interval_brackets_the_median_and_narrows_with_more_data():
     from sb3_odirl.benchmark.speed import median_interval
 

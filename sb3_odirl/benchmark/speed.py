@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
+import yaml
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
@@ -100,11 +101,24 @@ def method_settings(algo: str, pair: odirl_envs.EnvPair) -> tuple[str, dict[str,
     return policy, kwargs
 
 
-def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[str, Any], seed: int) -> dict[str, Any]:
-    """Train one method for ``rounds`` generator rounds; return its timing breakdown."""
+def time_method(
+    method: str,
+    pair: odirl_envs.EnvPair,
+    rounds: int,
+    extra: dict[str, Any],
+    seed: int,
+    overrides: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Train one method for ``rounds`` generator rounds; return its timing breakdown.
+
+    ``"AIRL (predict_processed)"`` is AIRL with each step's reward computed the way imitation's
+    trainer wires it (``reward_train.predict_processed``) instead of :class:`~sb3_odirl.step_reward.StepReward`.
+    ``overrides`` replace the pair's YAML settings for every method (``--set``).
+    """
     from stable_baselines3.common.env_util import make_vec_env
 
     policy, kwargs = method_settings("odirl" if method.startswith("ODIRL") else "airl", pair)
+    kwargs.update(overrides or {})
     timers = Timers()
     n_envs = kwargs.pop("n_envs", 1)
     env = TimedVecEnv(make_vec_env(pair.target_id, n_envs=n_envs, seed=seed), timers)
@@ -123,6 +137,9 @@ def time_method(method: str, pair: odirl_envs.EnvPair, rounds: int, extra: dict[
         model = cls(policy, env, demonstrations=_demos(pair), seed=seed, **{**kwargs, **extra})
         timers.wrap(model.generator, "train", "ppo_update")
         timers.wrap(model.trainer, "train_disc", "discriminator")
+        if method == "AIRL (predict_processed)":
+            model.trainer.venv_wrapped.reward_fn = model.trainer.venv_wrapped.reward_fn.net.predict_processed
+        timers.wrap(model.trainer.venv_wrapped, "reward_fn", "learned_reward")
         if cls is ODIRL:
             timers.wrap(model.trainer, "train_classifiers", "classifiers")
         per_round = model.trainer.gen_train_timesteps
@@ -236,8 +253,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3, help="interleaved timings per method (median kept)")
     parser.add_argument("--dd-rounds", type=int, default=40, help="rounds of the DD-quality study (0: skip it)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--step-reward",
+        action="store_true",
+        help="time only AIRL against AIRL (predict_processed): the per-step reward's cost (step_reward.py)",
+    )
+    parser.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE", help="override YAML settings (YAML values)"
+    )
     parser.add_argument("--out", default="benchmarks/speed.json")
     args = parser.parse_args(argv)
+    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     th.set_num_threads(1)
     started = time.time()
     runs = []
@@ -245,12 +271,14 @@ def main(argv: list[str] | None = None) -> None:
         pair = odirl_envs.PAIRS[name]
         methods = [("PPO", {}), ("AIRL", {}), ("ODIRL", {})]  # ODIRL: odirl.yml's schedule
         methods += [(f"ODIRL-{k}", {"classifier_updates_per_round": k}) for k in args.schedules]
+        if args.step_reward:
+            methods = [("PPO", {}), ("AIRL", {}), ("AIRL (predict_processed)", {})]
         # Interleaved repeats (every method once, then again), so that a slow spell of the
         # machine hits all methods alike; each method's figure is its median repeat.
         repeats: dict[str, list[dict[str, Any]]] = {m: [] for m, _ in methods}
         for _ in range(args.repeats):
             for m, extra in methods:
-                repeats[m].append(time_method(m, pair, args.rounds, extra, args.seed))
+                repeats[m].append(time_method(m, pair, args.rounds, extra, args.seed, overrides))
         results = {m: median_run(rs) for m, rs in repeats.items()}
         for m, r in results.items():
             r["ratio_to_AIRL"] = round(r["us_per_target_step"] / results["AIRL"]["us_per_target_step"], 3)
@@ -295,6 +323,7 @@ def main(argv: list[str] | None = None) -> None:
         "rounds": args.rounds,
         "repeats": args.repeats,
         "seed": args.seed,
+        "overrides": args.set,
         "config": str(config_path("airl")),
         "provenance": provenance(started),
     }
