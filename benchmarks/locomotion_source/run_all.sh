@@ -22,6 +22,7 @@ CAND=${3:-imitation_tuned}
 # log_std_init -2, 256x256 ReLU, 1 env x 512 steps, 20 epochs, lr 2.06e-5, gamma 0.98), whose
 # small initial std keeps -log pi from swamping f in AIRL's logit (issue #12); its VecNormalize is
 # replaced by the same normalization options; 16 discriminator updates of 512 + 512 per round.
+# Candidate "zoo_ppo_8envs": zoo_ppo with its 512 samples per round from 8 envs x 64 steps (speed).
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
@@ -32,6 +33,14 @@ case "$PAIR:$CAND" in
     ;;
   HalfCheetah:zoo_ppo)
     GEN=(n_envs=1 n_steps=512 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  HalfCheetah:zoo_ppo_8envs)   # zoo_ppo's update on the same 512 samples per round, from 8 envs x 64 steps:
+    # torch's per-call cost of the policy and the learned reward is paid once per 8 env steps (5x less
+    # wall time per step on this machine); gamma * lambda = 0.9, so GAE cut at 64 steps loses 0.9^64 < 0.001.
+    GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
