@@ -80,15 +80,18 @@ def env_id_of(venv: VecEnv) -> str | None:
     return spec.id if spec is not None else None
 
 
-def make_env(env: str | VecEnv, n_envs: int, seed: int | None) -> VecEnv:
-    """A VecEnv from an id (with Monitor and RolloutInfoWrapper, as imitation's rollouts expect) or as given."""
+def make_env(env: str | VecEnv, n_envs: int, seed: int | None, env_kwargs: dict[str, Any] | None = None) -> VecEnv:
+    """A VecEnv from an id (with Monitor and RolloutInfoWrapper, as imitation's rollouts expect) or as given.
+
+    :param env_kwargs: ``gym.make`` keyword arguments of each env made from an id (SB3's ``make_vec_env``'s).
+    """
     if isinstance(env, VecEnv):
         return env
     if isinstance(env, gym.Env):
         raise TypeError("Pass the env as an id (e.g. 'OdirlPointMaze-target-v1') or as a VecEnv, not a gym.Env.")
     if env not in gym.registry:
         raise ValueError(f"Unknown env id {env!r}. Registered ODIRL pairs: {', '.join(odirl_envs.env_ids())}.")
-    return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=RolloutInfoWrapper)
+    return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=RolloutInfoWrapper, env_kwargs=env_kwargs)
 
 
 def load_demonstrations(demonstrations: Any, env_id: str | None) -> tuple[Sequence[Trajectory], str | None]:
@@ -116,6 +119,10 @@ class AdversarialAlgorithm:
     :param demonstrations: imitation trajectories, a path to saved ones, or None for the
         pair's bundled demonstrations.
     :param n_envs: parallel target envs when ``env`` is an id.
+    :param env_kwargs: ``gym.make`` keyword arguments of every env the model makes from an id (the
+        target when ``env`` is one, ODIRL's source, the DD replays), as SB3's ``make_vec_env`` takes
+        them; e.g. ``{"terminate_when_unhealthy": False}`` trains on Ant with a fixed horizon. A VecEnv
+        passed as ``env`` is used as it is (rl-zoo makes it with the same keys: see docs/usage.md).
     :param demo_batch_size: expert samples per discriminator update (as many generator samples).
     :param n_disc_updates_per_round: discriminator updates after each generator round.
     :param disc_learning_rate: Adam step size of the discriminator.
@@ -158,6 +165,7 @@ class AdversarialAlgorithm:
         demonstrations: Any = None,
         *,
         n_envs: int = 1,
+        env_kwargs: dict[str, Any] | None = None,
         demo_batch_size: int = 1024,
         n_disc_updates_per_round: int = 4,
         disc_learning_rate: float = 3e-4,
@@ -208,10 +216,13 @@ class AdversarialAlgorithm:
         for name in ("normalize_reward_input", "normalize_reward_output", "normalize_policy_features"):
             if not isinstance(locals()[name], bool):
                 raise TypeError(f"{name} must be True or False, got {locals()[name]!r}.")
+        if env_kwargs is not None and not isinstance(env_kwargs, dict):
+            raise TypeError(f"env_kwargs must be a dict of gym.make keyword arguments, got {env_kwargs!r}.")
         self.seed, self.verbose, self.device = seed, verbose, device
+        self.env_kwargs: dict[str, Any] = dict(env_kwargs or {})
         if seed is not None:
             set_random_seed(seed)
-        self.env = make_env(env, n_envs, seed)
+        self.env = make_env(env, n_envs, seed, self.env_kwargs)
         self.env_id = env_id_of(self.env)
         self.pair = odirl_envs.pair_of(self.env_id) if self.env_id in odirl_envs.env_ids() else None
         demos, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id)

@@ -442,7 +442,7 @@ class ODIRL(AIRLFacade):
             if self.pair is None:
                 raise ValueError(f"{self.env_id or 'This env'} is not a registered pair's target; pass `source_env=`.")
             source = self.pair.source_id
-        self.source_env = make_env(source, 1, None if self.seed is None else self.seed + 1)
+        self.source_env = make_env(source, 1, None if self.seed is None else self.seed + 1, self.env_kwargs)
         warn_if_degenerate(
             source_id=env_id_of(self.source_env),
             target_id=self.env_id,
@@ -492,7 +492,7 @@ class ODIRL(AIRLFacade):
                 f"dd_estimator={self.odirl_kwargs['dd_estimator']!r} replays the demonstrations in the target "
                 "simulator, so the target must be a registered env id (or a VecEnv made from one)."
             )
-        replay_env = gym.make(self.env_id)
+        replay_env = gym.make(self.env_id, **self.env_kwargs)
         replay_env.reset(seed=self.seed)
         self._replay_env = replay_env
         return TargetReplay(functools.partial(odirl_envs.replay_transitions, replay_env))

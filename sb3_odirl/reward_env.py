@@ -47,6 +47,7 @@ def learned_reward_env(
     shaped: bool = False,
     n_envs: int = 1,
     seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> LearnedRewardVecEnv:
     """A VecEnv that rewards with ``model``'s learned reward, frozen now, for any SB3 algorithm.
 
@@ -61,6 +62,8 @@ def learned_reward_env(
         transfers). GAIL has one reward (its discriminator's), used either way.
     :param n_envs: envs when ``env`` is an id.
     :param seed: seeds those envs.
+    :param env_kwargs: ``gym.make`` keyword arguments of those envs; default the model's own
+        (``env_kwargs`` of its constructor).
     """
     from sb3_odirl.adversarial import AdversarialAlgorithm, make_env
 
@@ -70,7 +73,9 @@ def learned_reward_env(
         )
     trainer = model.trainer
     reward_net = trainer.reward_train if shaped else trainer.reward_test
-    venv = make_env(env if env is not None else model.env_id, n_envs, seed)
+    if env_kwargs is None:
+        env_kwargs = model.env_kwargs
+    venv = make_env(env if env is not None else model.env_id, n_envs, seed, env_kwargs)
     for space in ("observation_space", "action_space"):
         if getattr(venv, space) != getattr(model.env, space):
             raise ValueError(

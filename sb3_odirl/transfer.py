@@ -57,7 +57,8 @@ class AIRLOnSource:
         ``n_disc_updates_per_round`` are multiplied by it.
     :param airl_kwargs: the source AIRL's arguments (:class:`~sb3_odirl.baselines.AIRL`; its
         ``n_envs`` and ``n_steps`` are set here: one env, rounds of :func:`source_rounds`).
-    :param ppo_kwargs: the target generator's PPO arguments (SB3's; ``n_envs`` for its envs).
+    :param ppo_kwargs: the target generator's PPO arguments (SB3's; ``n_envs`` and ``env_kwargs`` for its
+        envs, whose ``env_kwargs`` default to the source AIRL's in ``airl_kwargs``).
     :param shaped: transfer the shaped ``f`` instead of ``g`` (the paper transfers ``g(s)``).
     :param seed: seeds both stages.
     :param verbose: SB3's verbosity, for both.
@@ -135,10 +136,13 @@ class AIRLOnSource:
     def _generator_env(self) -> Any:
         """The target envs, rewarded by the source AIRL's frozen reward."""
         n_envs = int(self.ppo_kwargs.get("n_envs", 1))
-        return learned_reward_env(self.source_airl, self.env_id, shaped=self.shaped, n_envs=n_envs, seed=self.seed)
+        env_kwargs = self.ppo_kwargs.get("env_kwargs")  # default: the source AIRL's (airl_kwargs)
+        return learned_reward_env(
+            self.source_airl, self.env_id, shaped=self.shaped, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs
+        )
 
     def _make_generator(self) -> PPO:
-        kwargs = {k: v for k, v in self.ppo_kwargs.items() if k != "n_envs"}
+        kwargs = {k: v for k, v in self.ppo_kwargs.items() if k not in ("n_envs", "env_kwargs")}
         return PPO(
             self.policy_name, self._generator_env(), seed=self.seed, verbose=self.verbose, device=self.device, **kwargs
         )

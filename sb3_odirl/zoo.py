@@ -44,6 +44,9 @@ ZOO_KEYS = frozenset(
     }
 )
 REQUIRED_KEYS = ("n_timesteps", "policy")
+#: The envs' ``gym.make`` keyword arguments: rl_zoo3 takes them on its command line only (``--env-kwargs``),
+#: so :func:`zoo_argv` passes an entry's there; our algorithms also get them, for the envs they make.
+ENV_KWARGS_KEY = "env_kwargs"
 
 
 class ConfigError(ValueError):
@@ -70,7 +73,7 @@ def check_entry(params: dict[str, Any], cls: type, path: pathlib.Path, env_id: s
     for key in REQUIRED_KEYS:
         if key not in params:
             raise ConfigError(f"{where}: missing required key {key!r}.")
-    known = constructor_params(cls) | ZOO_KEYS
+    known = constructor_params(cls) | ZOO_KEYS | {ENV_KWARGS_KEY}
     for key in params:
         if key not in known:
             close = difflib.get_close_matches(key, sorted(known), n=1)
@@ -92,6 +95,8 @@ def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pat
     cls = OUR_ALGOS.get(algo, PPO if algo == "ppo" else None)
     if cls is not None:
         check_entry(params, cls, path, env_id)
+    if algo not in OUR_ALGOS:  # SB3's own algorithms take no env_kwargs; the zoo gets them from zoo_argv
+        params.pop(ENV_KWARGS_KEY, None)
     out = pathlib.Path(tempfile.mkdtemp(prefix="sb3_odirl_zoo_")) / f"{algo}.yml"
     out.write_text(yaml.safe_dump({env_id: params}, sort_keys=True))
     return out
@@ -157,6 +162,13 @@ def zoo_argv(argv: list[str]) -> list[str]:
     if conf is None and algo == "ppo" and not config_path("ppo").is_file():
         return argv
     resolved = str(resolved_config(algo, env_id, conf))
+    env_kwargs = load_hyperparams(algo, env_id, pathlib.Path(conf) if conf else None, evaluate=False).get(
+        ENV_KWARGS_KEY
+    )
+    if env_kwargs and _arg(argv, "--env-kwargs") is not None:
+        raise ConfigError(
+            f"env_kwargs are set both in the {algo} entry for {env_id!r} and by --env-kwargs; set them in one place."
+        )
     rest, skip = [], False
     for a in argv:
         if skip:
@@ -168,4 +180,5 @@ def zoo_argv(argv: list[str]) -> list[str]:
         if a.startswith(("--conf-file=", "-conf=", "--conf=")):
             continue
         rest.append(a)
-    return [*rest, "--conf-file", resolved]
+    extra = ["--env-kwargs", *(f"{k}:{v!r}" for k, v in env_kwargs.items())] if env_kwargs else []
+    return [*rest, "--conf-file", resolved, *extra]

@@ -56,8 +56,10 @@ def test_speed_benchmark_writes_its_json(tmp_path):
 def test_step_reward_mode_times_both_reward_paths_with_the_overrides(tmp_path):
     out = tmp_path / "speed.json"
     main(
-        ["--pairs", "OdirlPointMazeHardExploration", "--rounds", "1", "--repeats", "1", "--dd-rounds", "0"]
-        + ["--step-reward", "--set", "n_envs=1", "n_steps=128", "--out", str(out)]
+        [
+            *("--pairs", "OdirlPointMazeHardExploration", "--rounds", "1", "--repeats", "1", "--dd-rounds", "0"),
+            *("--step-reward", "--set", "n_envs=1", "n_steps=128", "--out", str(out)),
+        ]
     )
     result = json.loads(out.read_text())
     runs = {r["method"]: r for r in result["runs"]}

@@ -152,3 +152,25 @@ def test_string_expressions_are_evaluated_as_rl_zoo_does():
     assert params == {"policy_kwargs": {"activation_fn": th.nn.ReLU, "net_arch": [8]}, "gamma": 0.9}
     with pytest.raises(NameError):  # nothing but dict, nn and th is in scope
         evaluate_expressions({"policy_kwargs": "open('x')"})
+
+
+def test_an_entrys_env_kwargs_reach_the_zoos_envs_and_ours(tmp_path):
+    import argparse
+
+    from rl_zoo3.utils import StoreDict  # the zoo's own --env-kwargs parser
+
+    ant = "OdirlAnt-target-v0"
+    for algo in ("odirl", "ppo"):
+        entry = yaml.safe_load(resolved_config(algo, ant).read_text())[ant]
+        conf = tmp_path / f"{algo}.yml"
+        conf.write_text(yaml.safe_dump({ant: {**entry, "env_kwargs": {"terminate_when_unhealthy": False}}}))
+        args = zoo_argv(["--algo", algo, "--env", ant, "--conf-file", str(conf)])
+        assert args[-2:] == ["--env-kwargs", "terminate_when_unhealthy:False"]
+        parser = argparse.ArgumentParser()
+        parser.add_argument("--env-kwargs", nargs="+", action=StoreDict)
+        assert parser.parse_args(args[-2:]).env_kwargs == {"terminate_when_unhealthy": False}
+        resolved = yaml.safe_load(open(args[args.index("--conf-file") + 1]).read())[ant]
+        # Our algorithms get them too (for the source env they make); SB3's PPO does not take them.
+        assert ("env_kwargs" in resolved) == (algo == "odirl")
+        with pytest.raises(ConfigError, match=r"both in the .* entry .* and by --env-kwargs"):
+            zoo_argv(["--algo", algo, "--env", ant, "--conf-file", str(conf), "--env-kwargs", "x:1"])

@@ -73,6 +73,9 @@ def train_and_evaluate(
 ) -> dict[str, Any]:
     """Train one method in ``env_id`` (a target); evaluate it there ``n_evals`` times during training.
 
+    The evaluations run the registered ``env_id`` as it is: settings' ``env_kwargs`` (e.g. a fixed
+    horizon for training) change the envs the method trains in, never the task it is scored on.
+
     Runs in a worker. On the maze it also records the learned g(s) over the maze and
     the DD diagnostics; with ``exact_dd`` (a diagnostic, not a method: it needs both
     domains' simulators), ODIRL's estimated DD is replaced by :class:`ExactMazeDD`.
@@ -113,7 +116,7 @@ def train_and_evaluate(
         # The facades' option, for the plain-PPO generators too (one --set for every method of a candidate).
         kwargs["policy_kwargs"] = with_normalized_features(kwargs.get("policy_kwargs"))
     if algo == "ppo":
-        env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed, env_kwargs=kwargs.pop("env_kwargs", None))
         model: Any = PPO(policy, env, seed=seed, **kwargs)
         per_round = model.n_steps * env.num_envs
     elif algo == "bc":
@@ -122,7 +125,8 @@ def train_and_evaluate(
     elif algo == "retrain":
         reward_of = kwargs.pop("reward_of")
         learned = load_run_model(out_dir, reward_of, seed, label)
-        env = learned_reward_env(learned, env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed)
+        n_envs, env_kwargs = kwargs.pop("n_envs", 1), kwargs.pop("env_kwargs", None)  # None: the learned model's
+        env = learned_reward_env(learned, env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
         model = PPO(policy, env, seed=seed, **kwargs)
         per_round = model.n_steps * env.num_envs
     elif algo == "airl_on_source":  # the target generator is the PPO oracle's; the source AIRL is airl.yml's

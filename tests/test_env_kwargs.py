@@ -1,0 +1,48 @@
+"""``env_kwargs``: the gym.make arguments of every env a model makes, here a fixed-horizon Ant."""
+
+from __future__ import annotations
+
+import pytest
+from stable_baselines3 import PPO
+
+import odirl_envs
+from sb3_odirl import AIRL, ODIRL, learned_reward_env
+from sb3_odirl.benchmark.methods import run_model_path, train_and_evaluate
+from tests.test_odirl import TINY, TINY_DD
+
+FIXED = {"terminate_when_unhealthy": False}
+ANT = odirl_envs.PAIRS["OdirlAnt"]
+
+
+def terminates(venv) -> list[bool]:
+    return [robot._terminate_when_unhealthy for robot in venv.get_attr("unwrapped")]
+
+
+def test_every_env_odirl_makes_gets_them_and_load_keeps_them(tmp_path):
+    model = ODIRL("MlpPolicy", ANT.target_id, seed=0, n_envs=2, env_kwargs=FIXED, **TINY, **TINY_DD)
+    assert terminates(model.env) == [False, False] and terminates(model.source_env) == [False]
+    assert terminates(learned_reward_env(model)) == [False]  # a re-training on its reward: the model's own
+    assert terminates(learned_reward_env(model, env_kwargs={})) == [True]
+    model.save(tmp_path / "m.zip")
+    loaded = ODIRL.load(tmp_path / "m.zip")
+    assert loaded.env_kwargs == FIXED and terminates(loaded.source_env) == [False]
+    plain = AIRL("MlpPolicy", ANT.target_id, seed=0, **TINY)
+    assert terminates(plain.env) == [True] and plain.env_kwargs == {}
+
+
+@pytest.mark.parametrize("env_kwargs", [FIXED, {}])
+def test_the_oracle_trains_with_the_settings_env_kwargs(tmp_path, env_kwargs):
+    # A random policy's Ant falls within a few hundred steps (174 on average); with the flag off
+    # every episode runs the full 1,000.
+    overrides = {"env_kwargs": env_kwargs, "n_envs": 1, "n_steps": 1024, "batch_size": 256, "n_epochs": 1}
+    train_and_evaluate("PPO (ground truth)", 0, 1024, 1, 1, str(tmp_path), overrides=overrides, env_id=ANT.source_id)
+    lengths = [e["l"] for e in PPO.load(run_model_path(tmp_path, "PPO (ground truth)", 0)).ep_info_buffer]
+    if env_kwargs:
+        assert lengths == [1000]
+    else:
+        assert len(lengths) > 1 and max(lengths) < 1000
+
+
+def test_bad_env_kwargs_are_refused():
+    with pytest.raises(TypeError, match="env_kwargs must be a dict"):
+        AIRL("MlpPolicy", ANT.target_id, env_kwargs=["terminate_when_unhealthy"], **TINY)
