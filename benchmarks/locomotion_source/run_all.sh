@@ -23,6 +23,8 @@ CAND=${3:-imitation_tuned}
 # small initial std keeps -log pi from swamping f in AIRL's logit (issue #12); its VecNormalize is
 # replaced by the same normalization options; 16 discriminator updates of 512 + 512 per round.
 # Candidate "zoo_ppo_8envs": zoo_ppo with its 512 samples per round from 8 envs x 64 steps (speed).
+# Candidate "zoo_ppo_64": zoo_ppo_8envs with 64x64 nets (the PPO update's cost).
+# Candidate "zoo_ppo_64_fixed" (Ant): zoo_ppo_64 with log_std_init -1, trained with a fixed horizon.
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
@@ -45,11 +47,27 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
+  HalfCheetah:zoo_ppo_64)   # zoo_ppo_8envs with 64x64 policy and value nets: 20 epochs of 256x256 made the
+    # PPO update 87% of PPO's time here (6.8 ms per target step, 1M steps in about 2 h per core)
+    GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
   HalfCheetah:zoo_ppo_bc)   # the same, the generator starting from behaviour cloning (as on the paper's maze)
     GEN=(n_envs=1 n_steps=512 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16 bc_pretrain_samples=1000000)
+    ;;
+  Ant:zoo_ppo_64_fixed)   # HalfCheetah's zoo_ppo_64 with rl-zoo's Ant initial std (AntBulletEnv: log_std_init -1),
+    # trained with a fixed horizon (env_kwargs; imitation's seals/Ant has one, AIRL-style rewards need it);
+    # every evaluation runs the registered, terminating Ant.
+    GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+         "env_kwargs={terminate_when_unhealthy: false}")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
   Ant:imitation_tuned)
     GEN=(n_envs=8 n_steps=1024 batch_size=16 n_epochs=10 learning_rate=3.2e-5 gamma=0.995 gae_lambda=0.8
