@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+import pathlib
 
 import pytest
 
-from sb3_odirl.benchmark.methods import METHODS
+from sb3_odirl.benchmark.methods import METHODS, run_model_path
 from sb3_odirl.benchmark.runner import PLANS, main, plan
 
 
@@ -61,6 +62,10 @@ def test_tiny_runs_two_at_a_time_then_the_same_command_has_nothing_left(tmp_path
     ]
     assert all(len(r["history"]) == 1 and "return_mean" in r["final"] for r in summary["runs"])
     assert (tmp_path / "runs" / "bench_logs" / "paper_maze" / "PPO_(ground_truth)_seed0.log").is_file()
+    # Off benchmarks/, the models go under the root, never into the benchmarks' own model folders.
+    assert run_model_path(tmp_path / "out" / "models" / "paper_maze", "PPO (ground truth)", 0).is_file()
+    assert not (tmp_path / "runs" / "maze_models").exists()
+    assert summary["in_progress"] == {}
     capsys.readouterr()
     main(argv)
     assert "2 done, 0 to run" in capsys.readouterr().out
@@ -91,3 +96,32 @@ def test_reward_re_training_trains_a_fresh_ppo_on_the_frozen_learned_reward(tmp_
     r = train_and_evaluate("AIRL (reward re-trained)", 0, 512, 1, 1, str(tmp_path), env_id=env)
     assert r["final"]["target_steps"] >= 512 and "return_mean" in r["final"]
     assert run_model_path(tmp_path, "AIRL (reward re-trained)", 0).is_file()
+
+
+def test_models_of_groups_with_the_same_last_folder_name_stay_apart():
+    from sb3_odirl.benchmark.compare import default_models_dir
+
+    source = default_models_dir("OdirlAnt-source-v0", pathlib.Path("benchmarks/locomotion_source/Ant"))
+    target = default_models_dir("OdirlAnt-target-v0", pathlib.Path("benchmarks/locomotion_target/Ant"))
+    assert source == pathlib.Path("runs/models/locomotion_source/Ant") and source != target
+    maze = default_models_dir("OdirlPointMaze-target-v1", pathlib.Path("benchmarks/paper_maze"))
+    assert maze == pathlib.Path("runs/maze_models/paper_maze")
+
+
+def test_a_summary_shows_the_evaluations_so_far_of_a_run_killed_half_way(tmp_path):
+    from sb3_odirl.benchmark.compare import write_summary
+    from sb3_odirl.benchmark.methods import checkpoint_for
+
+    env = "OdirlHalfCheetah-source-v0"
+    history = [{"target_steps": 100, "return_mean": 1.5}]
+    checkpoint = checkpoint_for(tmp_path / "checkpoints", "AIRL", 100, env, {"budget": 1000})
+    checkpoint.folder.mkdir(parents=True)
+    progress = {"history": history, "points_done": 1, "train_s": 9.0, "resumed": [], "settings": {"budget": 1000}}
+    checkpoint.progress_file.write_text(json.dumps(progress))
+    out = tmp_path / "out"
+    out.mkdir()
+    write_summary(out, ["AIRL seed 100", "GAIL seed 100"], 0.0, tmp_path / "checkpoints", env)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["partial"] and list(summary["in_progress"]) == ["AIRL seed 100"]  # GAIL has not started
+    run = summary["in_progress"]["AIRL seed 100"]
+    assert run["history"] == history and run["label"] == "AIRL" and run["seed"] == 100 and run["env_id"] == env

@@ -32,7 +32,9 @@ TARGET_ID, SOURCE_ID = "OdirlPointMaze-target-v1", "OdirlPointMaze-source-v1"
 
 def models_dir(models_root: str | pathlib.Path, folder: str | pathlib.Path) -> pathlib.Path:
     """Where :mod:`sb3_odirl.benchmark.compare` saves the models of the runs of ``folder``."""
-    return pathlib.Path(models_root) / pathlib.Path(folder).name
+    from sb3_odirl.benchmark.compare import models_subdir
+
+    return pathlib.Path(models_root) / models_subdir(folder)
 
 
 def trajectories(models: pathlib.Path, label: str, seed: int, n_episodes: int = 1) -> dict[str, list[np.ndarray]]:

@@ -67,6 +67,12 @@ class RunCheckpoint:
             )
         return progress
 
+    def peek(self) -> dict[str, Any] | None:
+        """The last checkpoint's progress as it is (whatever its settings; for reports), or None."""
+        if not self.progress_file.is_file():
+            return None
+        return json.loads(self.progress_file.read_text())
+
     def save(self, model: Any, progress: dict[str, Any]) -> None:
         """Write the model at evaluation point ``progress["points_done"]`` and then, atomically, ``progress``."""
         self.folder.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ on each seed with the YAML settings (one process, resumable: finished runs are s
 a run killed half-way continues from its checkpoint at its last evaluation point) and
 evaluates it on the target's ground truth during training; it writes one JSON per run
 plus ``summary.json`` with every run's evaluations and the provenance. The trained models
-go to ``runs/maze_models/<out folder name>/`` or ``--models`` (for
+go to ``runs/maze_models/<out, relative to benchmarks/>/`` (``runs/models/...`` off the mazes) or ``--models`` (for
 :mod:`sb3_odirl.benchmark.dd_expert`). ``python -m sb3_odirl.benchmark.maze`` is the same
 with the maze as the default env. Seeds 100-101 are the tuning seeds; report on others.
 """
@@ -18,6 +18,7 @@ import json
 import os
 import pathlib
 import time
+from typing import Any
 
 import yaml
 
@@ -30,15 +31,53 @@ def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:
     return out / f"{label.replace(' ', '_')}_seed{seed}.json"
 
 
+def models_subdir(out: str | os.PathLike) -> pathlib.Path:
+    """``out`` relative to ``benchmarks/`` (``locomotion_source/Ant``), or its last part when outside it.
+
+    The whole relative path, so that ``locomotion_source/Ant`` and ``locomotion_target/Ant``, which
+    both hold an ``AIRL`` seed 0, keep their models apart.
+    """
+    out = pathlib.Path(out)
+    parts = out.parts
+    return (
+        pathlib.Path(*parts[parts.index("benchmarks") + 1 :]) if "benchmarks" in parts[:-1] else pathlib.Path(out.name)
+    )
+
+
+def default_models_dir(env_id: str, out: pathlib.Path) -> pathlib.Path:
+    """Where the models (and checkpoints) of the runs in ``out`` go unless ``--models`` says otherwise."""
+    return pathlib.Path("runs/maze_models" if env_id in (ENV_ID, HARD_MAZE_ID) else "runs/models") / models_subdir(out)
+
+
 def missing_runs(out: pathlib.Path, labels: list[str], seeds: list[int]) -> list[str]:
     """The runs asked for that have no results file in ``out`` yet ("<label> seed <n>")."""
     return [f"{label} seed {seed}" for seed in seeds for label in labels if not run_file(out, label, seed).exists()]
 
 
-def write_summary(out: pathlib.Path, missing: list[str], started: float) -> None:
+def in_progress(missing: list[str], checkpoints: pathlib.Path, env_id: str) -> dict[str, Any]:
+    """What the checkpoints hold of the ``missing`` runs: each one's evaluations so far, training time, settings."""
+    found = {}
+    for run in missing:
+        label, seed = run.rsplit(" seed ", 1)
+        progress = checkpoint_for(checkpoints, label, int(seed), env_id, {}).peek()
+        if progress is not None:
+            keys = ("history", "points_done", "train_s", "resumed", "settings")
+            found[run] = {"label": label, "seed": int(seed), "env_id": env_id, **{k: progress.get(k) for k in keys}}
+    return found
+
+
+def write_summary(
+    out: pathlib.Path,
+    missing: list[str],
+    started: float,
+    checkpoints: pathlib.Path | None = None,
+    env_id: str | None = None,
+) -> None:
     """``out/summary.json`` from every run file there, ``partial`` when runs asked for are ``missing``.
 
-    Written atomically (several processes may share a folder).
+    With ``checkpoints`` (and the runs' ``env_id``), ``in_progress`` holds the evaluations so far of
+    the missing runs that have a checkpoint there (:func:`in_progress`). Written atomically (several
+    processes may share a folder).
     """
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
     resumed = {
@@ -51,6 +90,7 @@ def write_summary(out: pathlib.Path, missing: list[str], started: float) -> None
         "missing": missing,
         "resumed": resumed,  # run: the target steps each resume started from
         "runs": runs,
+        "in_progress": in_progress(missing, checkpoints, env_id) if checkpoints is not None and env_id else {},
         "provenance": provenance(started),
     }
     tmp = out / f"summary.json.{os.getpid()}.tmp"
@@ -92,10 +132,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    default_models = (
-        pathlib.Path("runs/maze_models" if args.env in (ENV_ID, HARD_MAZE_ID) else "runs/models") / out.name
-    )
-    models = pathlib.Path(args.models or default_models)  # kept for later checks (dd_expert)
+    models = pathlib.Path(args.models or default_models_dir(args.env, out))  # kept for later checks (dd_expert)
     models.mkdir(parents=True, exist_ok=True)
     checkpoints = models / "checkpoints"  # one folder per unfinished run, deleted once its results are written
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
@@ -133,7 +170,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
             print(label, seed, r["final"], flush=True)
             missing.remove(f"{label} seed {seed}")
     if not args.no_summary:
-        write_summary(out, missing, started)
+        write_summary(out, missing, started, checkpoints, args.env)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import sys
 import time
 
 import odirl_envs
-from sb3_odirl.benchmark.compare import missing_runs, run_file, write_summary
+from sb3_odirl.benchmark.compare import default_models_dir, missing_runs, run_file, write_summary
 from sb3_odirl.benchmark.methods import METHODS
 
 
@@ -115,11 +115,19 @@ def plan(pair: str, methods: list[str] | None, seeds: list[int] | None) -> tuple
     return chosen, runs, seeds
 
 
+def models_dir(run_env: str, root: pathlib.Path, folder: str) -> pathlib.Path:
+    """Where a group's models go: compare's default under ``benchmarks/``, ``<root>/models/<folder>`` elsewhere."""
+    if root == pathlib.Path("benchmarks"):
+        return default_models_dir(run_env, root / folder)
+    return root / "models" / folder
+
+
 def command(run: Run, root: pathlib.Path, extra: list[str]) -> list[str]:
     """The ``benchmark.compare`` call of one run (its summary is the runner's to write)."""
+    models = str(models_dir(run.env_id, root, run.group.folder))
     return [
         sys.executable, "-m", "sb3_odirl.benchmark.compare", "--env", run.env_id, "--seeds", str(run.seed),
-        "--methods", run.label, "--out", str(root / run.group.folder), "--no-summary", *extra,
+        "--methods", run.label, "--out", str(root / run.group.folder), "--models", models, "--no-summary", *extra,
     ]  # fmt: skip
 
 
@@ -139,10 +147,13 @@ def summarize(pair: str, groups: list[Group], root: pathlib.Path, started: float
     """
     plan_groups, report_seeds = PLANS[pair]
     full = {g.folder: g for g in plan_groups}
+    env_of = {"source": odirl_envs.PAIRS[pair].source_id, "target": odirl_envs.PAIRS[pair].target_id}
     for g in groups:
         out = root / g.folder
         out.mkdir(parents=True, exist_ok=True)
-        write_summary(out, missing_runs(out, list(full[g.folder].methods), list(report_seeds)), started)
+        missing = missing_runs(out, list(full[g.folder].methods), list(report_seeds))
+        env_id = env_of[g.domain]
+        write_summary(out, missing, started, models_dir(env_id, root, g.folder) / "checkpoints", env_id)
 
 
 def main(argv: list[str] | None = None) -> None:
