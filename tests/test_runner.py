@@ -125,3 +125,8 @@ def test_a_summary_shows_the_evaluations_so_far_of_a_run_killed_half_way(tmp_pat
     assert summary["partial"] and list(summary["in_progress"]) == ["AIRL seed 100"]  # GAIL has not started
     run = summary["in_progress"]["AIRL seed 100"]
     assert run["history"] == history and run["label"] == "AIRL" and run["seed"] == 100 and run["env_id"] == env
+    from sb3_odirl.benchmark.table import load_runs
+
+    assert load_runs([str(out)]) == []  # tables show finished runs unless asked
+    (shown,) = load_runs([str(out)], in_progress=True)
+    assert shown["label"] == "AIRL (in progress)" and shown["final"] == history[-1]

@@ -9,7 +9,8 @@ evaluation point. Without a goal (locomotion), per seed the final return and in 
 its normalized score, 0 = a uniform-random policy and 1 = the expert in that domain
 (:func:`normalized_score`), and in a target also 0 = the source expert executed there,
 1 = the ``PPO (ground truth)`` oracle's median (:func:`target_score`). Partial folders
-(runs still missing) print what is there.
+(runs still missing) print what is there; ``--in-progress`` adds the evaluations so far of runs
+killed half-way (``in_progress`` in a folder's ``summary.json``).
 """
 
 from __future__ import annotations
@@ -23,12 +24,24 @@ from typing import Any
 import numpy as np
 
 
-def load_runs(folders: list[str]) -> list[dict[str, Any]]:
-    """Every run JSON in ``folders`` (``summary.json`` skipped: it repeats them)."""
+def load_runs(folders: list[str], in_progress: bool = False) -> list[dict[str, Any]]:
+    """Every run JSON in ``folders`` (``summary.json`` skipped: it repeats them).
+
+    With ``in_progress``, also the runs a folder's ``summary.json`` lists as in progress (killed
+    half-way, with a checkpoint), labelled ``"<label> (in progress)"``, their last evaluation as final.
+    """
     runs = []
     for folder in folders:
         for path in sorted(pathlib.Path(folder).glob("*_seed*.json")):
             runs.append({**json.loads(path.read_text()), "folder": pathlib.Path(folder).name})
+        summary = pathlib.Path(folder) / "summary.json"
+        if in_progress and summary.is_file():
+            for run in json.loads(summary.read_text()).get("in_progress", {}).values():
+                if run["history"]:
+                    label = f"{run['label']} (in progress)"
+                    runs.append(
+                        {**run, "label": label, "final": run["history"][-1], "folder": pathlib.Path(folder).name}
+                    )
     return runs
 
 
@@ -175,8 +188,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--reached", type=float, default=0.9, help="a seed counts when its final reached_rate >= this")
     parser.add_argument("--compact", action="store_true", help="one short row per method (the README's table)")
     parser.add_argument("--dd", action="store_true", help="DD against the target's replays, per ODIRL run")
+    parser.add_argument(
+        "--in-progress", action="store_true", help="also the runs in progress (their evaluations so far)"
+    )
     args = parser.parse_args(argv)
-    runs = load_runs(args.folders)
+    runs = load_runs(args.folders, args.in_progress)
     print("\n".join(dd_rows(runs) if args.dd else (compact_rows if args.compact else rows)(runs, args.reached)))
 
 
