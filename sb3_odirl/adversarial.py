@@ -280,6 +280,9 @@ class AdversarialAlgorithm:
         # The same reward imitation's trainer wired in (reward_train.predict_processed), computed
         # without its per-call mode switches, which dominate a one-env rollout (step_reward.py).
         self.trainer.venv_wrapped.reward_fn = StepReward(self.generator_reward_norm or self.trainer.reward_train)
+        #: The last round's discriminator loss and its accuracy on each class (means over the round's
+        #: updates): the balance of the game, e.g. ``disc_acc_gen`` 0 while ``-log pi`` swamps ``f``.
+        self.disc_stats: dict[str, float] = {}
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
 
@@ -407,6 +410,7 @@ class AdversarialAlgorithm:
             # each component's loss is checked after its step.
             for _ in range(n_rounds):
                 last_finite = self._training_snapshot()
+                round_stats = []
                 self._checked("generator", trainer.train_gen, last_finite, per_round)
                 self._stop_if_non_finite("generator", self._generator_losses(), last_finite)
                 for component, losses in self._extra_losses().items():
@@ -415,6 +419,10 @@ class AdversarialAlgorithm:
                     with networks.training(trainer.reward_train):
                         stats = self._checked("discriminator", trainer.train_disc, last_finite)
                     self._stop_if_non_finite("discriminator", {"disc_loss": stats["disc_loss"]}, last_finite)
+                    round_stats.append(stats)
+                if round_stats:
+                    keys = ("disc_loss", "disc_acc_expert", "disc_acc_gen")
+                    self.disc_stats = {k: float(np.mean([st[k] for st in round_stats])) for k in keys}
                 trainer.logger.dump(trainer._global_step)
                 bar.update(per_round)
         finally:

@@ -123,3 +123,7 @@ def test_every_method_trains_on_and_counts_the_same_target_steps(tmp_path):
         # Evaluations at 1/3, 2/3 and all of the budget: SB3's PPO must not restart its counter.
         assert [h["target_steps"] for h in r["history"]] == [128, 256, 384], label
         assert (r["reward_grid"] is None) == label.startswith("PPO")  # only learned rewards are drawn
+        # Each evaluation of an adversarial method records the game's balance at that point.
+        assert all(("disc" in h) == (label == "AIRL") for h in r["history"]), label
+        if label == "AIRL":
+            assert set(r["history"][-1]["disc"]) == {"disc_loss", "disc_acc_expert", "disc_acc_gen"}

@@ -375,3 +375,23 @@ def test_vec_normalize_raw_for_the_discriminator_normalized_for_the_policy(maze_
         got = trainer._get_log_policy_act_prob(obs_th, acts_th)
         _, expected, _ = model.policy.evaluate_actions(th.as_tensor(norm.normalize_obs(gen_obs[:8])), acts_th)
     th.testing.assert_close(got, expected)
+
+
+@pytest.mark.parametrize("cls", [AIRL, GAIL])
+def test_disc_stats_are_the_last_rounds_means_of_what_imitation_computed(cls, maze_demos):
+    kwargs = {k: v for k, v in TINY.items() if cls is AIRL or k != "reward_net_kwargs"}
+    model = cls("MlpPolicy", MAZE, maze_demos, seed=0, **kwargs)
+    seen = []
+    train_disc = model.trainer.train_disc
+
+    def recorded(*args, **kw):
+        seen.append(train_disc(*args, **kw))
+        return seen[-1]
+
+    model.trainer.train_disc = recorded
+    assert model.disc_stats == {}
+    model.learn(2 * model.trainer.gen_train_timesteps)
+    last_round = seen[-TINY["n_disc_updates_per_round"] :]
+    for key in ("disc_loss", "disc_acc_expert", "disc_acc_gen"):
+        assert model.disc_stats[key] == pytest.approx(np.mean([st[key] for st in last_round]))
+    assert 0 <= model.disc_stats["disc_acc_gen"] <= 1 and 0 <= model.disc_stats["disc_acc_expert"] <= 1

@@ -176,7 +176,8 @@ def train_and_evaluate(
         done = point
         result = evaluate(model, env_id, n_episodes)
         step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
-        history.append({"target_steps": model.num_timesteps, **step, **result.summary()})
+        disc = {"disc": dict(model.disc_stats)} if getattr(model, "disc_stats", None) else {}  # the game's balance
+        history.append({"target_steps": model.num_timesteps, **step, **result.summary(), **disc})
         if ckpt is not None:
             progress = {"history": history, "points_done": done, "resumed": resumed}
             ckpt.save(model, {**progress, "train_s": train_s_before + time.time() - started})
