@@ -69,6 +69,10 @@ def test_tiny_runs_two_at_a_time_then_the_same_command_has_nothing_left(tmp_path
     capsys.readouterr()
     main(argv)
     assert "2 done, 0 to run" in capsys.readouterr().out
+    (tmp_path / "out" / "paper_maze" / "summary.json").unlink()
+    main([*argv, "--summary-only"])  # trains nothing, rewrites the summary from the run files
+    again = json.loads((tmp_path / "out" / "paper_maze" / "summary.json").read_text())
+    assert again["runs"] == summary["runs"] and again["missing"] == summary["missing"]
 
 
 def test_a_reward_re_training_waits_for_the_run_whose_model_it_loads(tmp_path):

@@ -12,7 +12,8 @@ and at the end the results table of every group is printed.
 
 ``--methods`` and ``--seeds`` narrow the plan (``make bench`` runs a subset that fits in an
 hour); ``--root`` puts the groups elsewhere than ``benchmarks/`` (``make bench``: ``runs/bench``);
-``--dry-run`` lists the runs left. Logs of each run: ``runs/bench_logs/<group>/``.
+``--dry-run`` lists the runs left; ``--summary-only`` rewrites the summaries (with the evaluations
+so far of runs killed half-way) and trains nothing. Logs of each run: ``runs/bench_logs/<group>/``.
 """
 
 from __future__ import annotations
@@ -168,6 +169,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--evals", type=int, default=4, help="evaluations during training")
     parser.add_argument("--episodes", type=int, default=20, help="episodes per evaluation")
     parser.add_argument("--dry-run", action="store_true", help="list the runs left and stop")
+    parser.add_argument(
+        "--summary-only",
+        action="store_true",
+        help="train nothing: rewrite the groups' summaries (runs killed half-way under in_progress) and stop",
+    )
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}.")
@@ -181,6 +187,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.dry_run:
         for r in todo:
             print(f"  {r.group.folder}: {r.label} seed {r.seed} ({r.env_id})")
+        return
+    if args.summary_only:
+        summarize(args.pair, groups, root, time.time())
         return
     started = time.time()
     running: list[tuple[Run, subprocess.Popen, float]] = []
