@@ -98,6 +98,12 @@ class Run:
     seed: int
 
 
+def group_env(pair: str, group: Group) -> str:
+    """The env id a group of the pair runs in (its source or its target)."""
+    pair_envs = odirl_envs.PAIRS[pair]
+    return pair_envs.source_id if group.domain == "source" else pair_envs.target_id
+
+
 def plan(pair: str, methods: list[str] | None, seeds: list[int] | None) -> tuple[list[Group], list[Run], list[int]]:
     """The groups, the runs (seed-major, so that early stops still cover every method) and the seeds."""
     if pair not in PLANS:
@@ -111,8 +117,7 @@ def plan(pair: str, methods: list[str] | None, seeds: list[int] | None) -> tuple
         dataclasses.replace(g, methods=tuple(m for m in g.methods if methods is None or m in methods)) for g in chosen
     ]
     seeds = list(report_seeds) if seeds is None else seeds
-    env_of = {"source": odirl_envs.PAIRS[pair].source_id, "target": odirl_envs.PAIRS[pair].target_id}
-    runs = [Run(g, env_of[g.domain], m, s) for s in seeds for g in chosen for m in g.methods]
+    runs = [Run(g, group_env(pair, g), m, s) for s in seeds for g in chosen for m in g.methods]
     return chosen, runs, seeds
 
 
@@ -148,12 +153,11 @@ def summarize(pair: str, groups: list[Group], root: pathlib.Path, started: float
     """
     plan_groups, report_seeds = PLANS[pair]
     full = {g.folder: g for g in plan_groups}
-    env_of = {"source": odirl_envs.PAIRS[pair].source_id, "target": odirl_envs.PAIRS[pair].target_id}
     for g in groups:
         out = root / g.folder
         out.mkdir(parents=True, exist_ok=True)
         missing = missing_runs(out, list(full[g.folder].methods), list(report_seeds))
-        env_id = env_of[g.domain]
+        env_id = group_env(pair, g)
         write_summary(out, missing, started, models_dir(env_id, root, g.folder) / "checkpoints", env_id)
 
 
