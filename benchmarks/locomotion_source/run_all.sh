@@ -25,6 +25,10 @@ CAND=${3:-imitation_tuned}
 # Candidate "zoo_ppo_8envs": zoo_ppo with its 512 samples per round from 8 envs x 64 steps (speed).
 # Candidate "zoo_ppo_64": zoo_ppo_8envs with 64x64 nets (the PPO update's cost).
 # Candidate "zoo_ppo_64_fixed" (Ant): zoo_ppo_64 with log_std_init -1, trained with a fixed horizon.
+# Candidate "zoo_ppo_64_disc4" (and Ant "zoo_ppo_64_fixed_disc4"): the same generator with 4
+# discriminator updates per round instead of 16, i.e. each generator sample is seen 4 times as in
+# imitation's tuned AIRL recipes (16 x 2048 over 8192 per round); with 16 the discriminator reached
+# accuracy 1.00 on both classes (loss 4e-8) from 600k steps on (issue #12).
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
@@ -47,7 +51,7 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64)   # zoo_ppo_8envs with 64x64 policy and value nets: 20 epochs of 256x256 made the
+  HalfCheetah:zoo_ppo_64|HalfCheetah:zoo_ppo_64_disc4)   # zoo_ppo_8envs with 64x64 policy and value nets: 20 epochs of 256x256 made the
     # PPO update 87% of PPO's time here (6.8 ms per target step, 1M steps in about 2 h per core)
     GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
@@ -60,7 +64,7 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[256, 256], vf=[256, 256]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16 bc_pretrain_samples=1000000)
     ;;
-  Ant:zoo_ppo_64_fixed)   # HalfCheetah's zoo_ppo_64 with rl-zoo's Ant initial std (AntBulletEnv: log_std_init -1),
+  Ant:zoo_ppo_64_fixed|Ant:zoo_ppo_64_fixed_disc4)   # HalfCheetah's zoo_ppo_64 with rl-zoo's Ant initial std (AntBulletEnv: log_std_init -1),
     # trained with a fixed horizon (env_kwargs; imitation's seals/Ant has one, AIRL-style rewards need it);
     # every evaluation runs the registered, terminating Ant.
     GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
@@ -76,13 +80,22 @@ case "$PAIR:$CAND" in
     ;;
   *) echo "unknown pair or candidate $PAIR $CAND" >&2; exit 2 ;;
 esac
+case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
 NORM=(normalize_reward_output=true normalize_policy_features=true)
+STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
   tune)
     out=benchmarks/tuning/locomotion_source/${PAIR}_${CAND}
     [ "$N" = 3000000 ] || out=${out}_$N
-    compare --seeds "${SEEDS:-100,101}" -n "$N" --methods AIRL GAIL --out "$out" --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}"
-    compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" --set "${GEN[@]}" normalize_policy_features=true
+    for stage in $STAGES; do
+      case $stage in
+        AIRL|GAIL) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
+                     --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}" ;;
+        PPO) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" \
+               --set "${GEN[@]}" normalize_policy_features=true ;;
+        *) echo "unknown stage $stage (AIRL, GAIL or PPO)" >&2; exit 2 ;;
+      esac
+    done
     ;;
   report)
     compare --seeds 0,1,2 --methods AIRL GAIL "PPO (ground truth)" --out "benchmarks/locomotion_source/${PAIR}"
