@@ -87,6 +87,25 @@ def evaluate_expressions(params: dict[str, Any]) -> dict[str, Any]:
     return params
 
 
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` strings of a ``--set`` option as a dict of YAML values.
+
+    The values are read as a YAML file's would be, so rl-zoo's string expressions stay strings
+    (``policy_kwargs=dict(net_arch=[64])``); :func:`evaluate_expressions` turns them into objects.
+
+    :raises ValueError: naming the item when one has no ``=``.
+    """
+    overrides = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(
+                f"--set takes KEY=VALUE items; got {item!r} (e.g. n_steps=512 'policy_kwargs=dict(net_arch=[64])')"
+            )
+        overrides[key] = yaml.safe_load(value)
+    return overrides
+
+
 def model_kwargs(algo: str, env_id: str, path: str | pathlib.Path | None = None) -> tuple[int, str, dict[str, Any]]:
     """``(n_timesteps, policy, constructor kwargs)`` of one of our algorithms from its YAML entry."""
     run, kwargs = split_run_keys(load_hyperparams(algo, env_id, path))

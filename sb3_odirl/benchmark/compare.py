@@ -20,10 +20,9 @@ import pathlib
 import time
 from typing import Any
 
-import yaml
-
 from sb3_odirl.benchmark.methods import ENV_ID, HARD_MAZE_ID, METHODS, checkpoint_for, train_and_evaluate
 from sb3_odirl.benchmark.provenance import provenance
+from sb3_odirl.zoo_config import parse_overrides
 
 
 def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:
@@ -135,7 +134,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     models = pathlib.Path(args.models or default_models_dir(args.env, out))  # kept for later checks (dd_expert)
     models.mkdir(parents=True, exist_ok=True)
     checkpoints = models / "checkpoints"  # one folder per unfinished run, deleted once its results are written
-    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
+    overrides = parse_overrides(args.set)
     started = time.time()
     seeds = [int(s) for s in args.seeds.split(",")]
     missing = missing_runs(out, args.methods, seeds)

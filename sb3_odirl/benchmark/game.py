@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 import torch as th
-import yaml
 
 from sb3_odirl.benchmark.diagnostics import expert_transitions
 from sb3_odirl.benchmark.provenance import provenance
@@ -80,7 +79,7 @@ def maze_landmark_rewards(model: Any) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     """Command line; see the module docstring."""
     from sb3_odirl import AIRL, GAIL, ODIRL
-    from sb3_odirl.zoo_config import model_kwargs
+    from sb3_odirl.zoo_config import evaluate_expressions, model_kwargs, parse_overrides
 
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.game", description=__doc__)
     parser.add_argument("--env", default="OdirlPointMaze-source-v1")
@@ -99,8 +98,8 @@ def main(argv: list[str] | None = None) -> None:
     th.set_num_threads(1)
     started = time.time()
     _, policy, kwargs = model_kwargs(args.algo, args.env)
-    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
-    kwargs.update(overrides)
+    overrides = parse_overrides(args.set)  # recorded as given
+    kwargs.update(evaluate_expressions(overrides))
     demos = odirl_envs.load_demonstrations(args.env, args.demonstrations)
     cls = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL}[args.algo]
     model = cls(policy, args.env, demonstrations=demos, seed=args.seed, **kwargs)

@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import torch as th
-import yaml
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
@@ -41,7 +40,7 @@ from sb3_odirl import AIRL, ODIRL
 from sb3_odirl.adversarial import GENERATOR_ARGS
 from sb3_odirl.benchmark.provenance import provenance
 from sb3_odirl.dynamics import DynamicsDifference
-from sb3_odirl.zoo_config import config_path, model_kwargs
+from sb3_odirl.zoo_config import config_path, evaluate_expressions, model_kwargs, parse_overrides
 
 
 class Timers:
@@ -263,7 +262,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--out", default="benchmarks/speed.json")
     args = parser.parse_args(argv)
-    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
+    overrides = evaluate_expressions(parse_overrides(args.set))  # policy_kwargs=dict(...) as in a YAML file
     th.set_num_threads(1)
     started = time.time()
     runs = []
