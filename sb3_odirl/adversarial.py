@@ -22,6 +22,7 @@ import cloudpickle
 import gymnasium as gym
 import numpy as np
 import torch as th
+from imitation.algorithms.adversarial import airl as imitation_airl
 from imitation.algorithms.adversarial.airl import STOCHASTIC_POLICIES
 from imitation.algorithms.adversarial.common import AdversarialTrainer
 from imitation.data import serialize
@@ -280,11 +281,49 @@ class AdversarialAlgorithm:
         # The same reward imitation's trainer wired in (reward_train.predict_processed), computed
         # without its per-call mode switches, which dominate a one-env rollout (step_reward.py).
         self.trainer.venv_wrapped.reward_fn = StepReward(self.generator_reward_norm or self.trainer.reward_train)
-        #: The last round's discriminator loss and its accuracy on each class (means over the round's
-        #: updates): the balance of the game, e.g. ``disc_acc_gen`` 0 while ``-log pi`` swamps ``f``.
+        #: The balance of the game after the last round: the discriminator's loss and its accuracy on
+        #: each class (means over the round's updates, as imitation computed them), and on the round's
+        #: last batch the means of the two terms of AIRL's logit ``f - log pi`` on each class:
+        #: ``f_expert``/``f_gen`` (the reward net's output, GAIL's whole logit) and, where the logit has
+        #: it, ``neg_log_pi_expert``/``neg_log_pi_gen``. E.g. ``disc_acc_gen`` 0 while ``-log pi``
+        #: swamps ``f``, or ``neg_log_pi_expert`` in the hundreds: a narrow policy makes the expert's
+        #: actions so improbable that the discriminator needs no ``f`` to call them expert.
         self.disc_stats: dict[str, float] = {}
+        self._last_disc_batch: dict[str, Any] | None = None
+        self._record_disc_batches()
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
+
+    def _record_disc_batches(self) -> None:
+        """Keep the last batch the discriminator trained on, for the logit's terms in :attr:`disc_stats`.
+
+        imitation 1.0.1 builds each update's batch in its private generator method
+        ``_make_disc_train_batches`` (pinned, see design.md); wrapping it on this trainer sees the
+        batches without drawing a sample of its own, so no random stream of training is touched.
+        """
+        make_batches = self.trainer._make_disc_train_batches
+
+        def recording(**kwargs: Any) -> Any:
+            for batch in make_batches(**kwargs):
+                self._last_disc_batch = batch
+                yield batch
+
+        self.trainer._make_disc_train_batches = recording  # type: ignore[method-assign]
+
+    def _logit_terms(self) -> dict[str, float]:
+        """Means of ``f`` and (AIRL-style logits) ``-log pi`` on each class of the last discriminator batch."""
+        batch, self._last_disc_batch = self._last_disc_batch, None
+        if batch is None:
+            return {}
+        expert = batch["labels_expert_is_one"].bool()
+        net = self.trainer._reward_net  # the net whose output the logit starts from (AIRL: the shaped f)
+        with th.no_grad(), networks.evaluating(net):  # its input RunningNorm must not count the batch again
+            f = net(batch["state"], batch["action"], batch["next_state"], batch["done"])
+        terms = {"f_expert": f[expert], "f_gen": f[~expert]}
+        if isinstance(self.trainer, imitation_airl.AIRL) and batch["log_policy_act_prob"] is not None:
+            neg_log_pi = -batch["log_policy_act_prob"]
+            terms.update(neg_log_pi_expert=neg_log_pi[expert], neg_log_pi_gen=neg_log_pi[~expert])
+        return {k: float(v.mean()) for k, v in terms.items()}
 
     def _normalize_generator_side(self, norm: VecNormalize) -> None:
         """Put the user's VecNormalize back on top, on the generator's side only.
@@ -423,6 +462,7 @@ class AdversarialAlgorithm:
                 if round_stats:
                     keys = ("disc_loss", "disc_acc_expert", "disc_acc_gen")
                     self.disc_stats = {k: float(np.mean([st[k] for st in round_stats])) for k in keys}
+                    self.disc_stats.update(self._logit_terms())
                 trainer.logger.dump(trainer._global_step)
                 bar.update(per_round)
         finally:

@@ -126,4 +126,5 @@ def test_every_method_trains_on_and_counts_the_same_target_steps(tmp_path):
         # Each evaluation of an adversarial method records the game's balance at that point.
         assert all(("disc" in h) == (label == "AIRL") for h in r["history"]), label
         if label == "AIRL":
-            assert set(r["history"][-1]["disc"]) == {"disc_loss", "disc_acc_expert", "disc_acc_gen"}
+            terms = {f"{t}_{c}" for t in ("f", "neg_log_pi") for c in ("expert", "gen")}
+            assert set(r["history"][-1]["disc"]) == {"disc_loss", "disc_acc_expert", "disc_acc_gen", *terms}

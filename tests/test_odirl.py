@@ -395,3 +395,37 @@ def test_disc_stats_are_the_last_rounds_means_of_what_imitation_computed(cls, ma
     for key in ("disc_loss", "disc_acc_expert", "disc_acc_gen"):
         assert model.disc_stats[key] == pytest.approx(np.mean([st[key] for st in last_round]))
     assert 0 <= model.disc_stats["disc_acc_gen"] <= 1 and 0 <= model.disc_stats["disc_acc_expert"] <= 1
+    assert ("neg_log_pi_gen" in model.disc_stats) == (cls is AIRL)  # GAIL's logit has no log pi
+
+
+@pytest.mark.parametrize("cls", [AIRL, ODIRL])
+def test_disc_stats_split_the_logit_into_f_and_log_pi_on_each_class(cls, maze_demos):
+    """The logit's terms on the last discriminator batch; a narrow policy finds the expert's actions improbable."""
+    extra = TINY_DD if cls is ODIRL else {}
+    kwargs = {**TINY, "policy_kwargs": dict(net_arch=[16, 16], log_std_init=-2.0)}
+    model = cls("MlpPolicy", MAZE, maze_demos, seed=0, **kwargs, **extra)
+    batches = []
+    make_batches = model.trainer._make_disc_train_batches
+
+    def seen(**kw):
+        for batch in make_batches(**kw):
+            batches.append(batch)
+            yield batch
+
+    model.trainer._make_disc_train_batches = seen  # outside the facade's own recording: both see each batch
+    model.learn(2 * model.trainer.gen_train_timesteps)
+    last = batches[-1]
+    expert = last["labels_expert_is_one"].bool()
+    net = model.trainer._reward_net.eval()
+    with th.no_grad():
+        f = net(last["state"], last["action"], last["next_state"], last["done"])
+    stats = model.disc_stats
+    assert stats["f_expert"] == pytest.approx(f[expert].mean().item(), rel=1e-5)
+    assert stats["f_gen"] == pytest.approx(f[~expert].mean().item(), rel=1e-5)
+    assert stats["neg_log_pi_expert"] == pytest.approx(-last["log_policy_act_prob"][expert].mean().item(), rel=1e-5)
+    # The generator's own actions: -log pi is about the Gaussian's entropy at its std (e^-2, so negative).
+    std = model.generator.policy.log_std.detach().exp()
+    entropy = float(th.log(std * np.sqrt(2 * np.pi * np.e)).sum())
+    assert stats["neg_log_pi_gen"] == pytest.approx(entropy, abs=0.5) and entropy < 0
+    # The scripted expert's actions lie many of those stds from the untrained policy's means.
+    assert stats["neg_log_pi_expert"] > stats["neg_log_pi_gen"] + 5

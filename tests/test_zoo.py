@@ -158,12 +158,12 @@ def test_set_overrides_read_as_a_yaml_files_values():
     from sb3_odirl.zoo_config import evaluate_expressions, parse_overrides
 
     items = ["n_steps=64", "gamma=0.98", "normalize_reward_output=true", "policy_kwargs=dict(net_arch=[8, 8])"]
-    overrides = parse_overrides(items + ["env_kwargs={terminate_when_unhealthy: false}"])
+    overrides = parse_overrides([*items, "env_kwargs={terminate_when_unhealthy: false}"])
     assert overrides["n_steps"] == 64 and overrides["gamma"] == 0.98 and overrides["normalize_reward_output"] is True
     assert overrides["env_kwargs"] == {"terminate_when_unhealthy": False}
     assert overrides["policy_kwargs"] == "dict(net_arch=[8, 8])"  # kept as given (recorded in summaries)
     assert evaluate_expressions(overrides)["policy_kwargs"] == {"net_arch": [8, 8]}
-    with pytest.raises(ValueError, match="KEY=VALUE.*'n_steps'"):
+    with pytest.raises(ValueError, match=r"KEY=VALUE.*'n_steps'"):
         parse_overrides(["n_steps"])
 
 
