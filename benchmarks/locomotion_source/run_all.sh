@@ -29,6 +29,10 @@ CAND=${3:-imitation_tuned}
 # discriminator updates per round instead of 16, i.e. each generator sample is seen 4 times as in
 # imitation's tuned AIRL recipes (16 x 2048 over 8192 per round); with 16 the discriminator reached
 # accuracy 1.00 on both classes (loss 4e-8) from 600k steps on (issue #12).
+# Candidate "zoo_ppo_64_logstd-1": zoo_ppo_64 with log_std_init -1: at -2 (std 0.135, narrowing to
+# 0.09 by 700k) the generator finds the expert's actions so improbable (log pi of them -150 to -290
+# nats) that AIRL's logit f - log pi calls them expert without f, so f learns from the generator's
+# samples alone (issue #12; disc_stats' neg_log_pi_expert).
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
@@ -56,6 +60,12 @@ case "$PAIR:$CAND" in
     GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  HalfCheetah:zoo_ppo_64_logstd-1)
+    GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
   HalfCheetah:zoo_ppo_bc)   # the same, the generator starting from behaviour cloning (as on the paper's maze)
