@@ -28,14 +28,18 @@ from imitation.algorithms.adversarial.common import AdversarialTrainer
 from imitation.data import serialize
 from imitation.data.types import Trajectory
 from imitation.data.wrappers import RolloutInfoWrapper
+from imitation.policies.replay_buffer_wrapper import ReplayBufferRewardWrapper
 from imitation.rewards.reward_nets import NormalizedRewardNet, RewardNet
 from imitation.util import logger as imit_logger
 from imitation.util import networks
 from imitation.util.networks import RunningNorm
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.utils import get_latest_run_id, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -54,6 +58,9 @@ from sb3_odirl.validation import (
     validate_adversarial_args,
 )
 
+#: Generator env steps per round of an off-policy generator when ``gen_train_timesteps`` is not given.
+OFF_POLICY_ROUND_STEPS = 1000
+
 SelfAdversarial = TypeVar("SelfAdversarial", bound="AdversarialAlgorithm")
 MaybeCallback = BaseCallback | Sequence[BaseCallback] | None
 
@@ -70,6 +77,21 @@ GENERATOR_ARGS = (
     "vf_coef",
     "max_grad_norm",
 )
+
+
+def resolve_generator_class(generator_class: type[BaseAlgorithm] | str) -> type[BaseAlgorithm]:
+    """An SB3 algorithm class, given as a class or by its name in ``stable_baselines3`` (``"SAC"``)."""
+    if isinstance(generator_class, str):
+        import stable_baselines3
+
+        algo = getattr(stable_baselines3, generator_class, None)
+        if not (isinstance(algo, type) and issubclass(algo, BaseAlgorithm)):
+            names = ", ".join(n for n in stable_baselines3.__all__ if n.isupper())
+            raise ValueError(f"generator_class {generator_class!r} is not an algorithm of stable_baselines3 ({names}).")
+        return algo
+    if not (isinstance(generator_class, type) and issubclass(generator_class, BaseAlgorithm)):
+        raise TypeError(f"generator_class must be an SB3 algorithm class or its name, got {generator_class!r}.")
+    return generator_class
 
 
 def env_id_of(venv: VecEnv) -> str | None:
@@ -146,7 +168,14 @@ class AdversarialAlgorithm:
         samples (0: no pretraining; the adversarial game then starts from a random policy).
     :param bc_kwargs: imitation ``bc.BC`` arguments of that pretraining (``batch_size``,
         ``ent_weight``, ``l2_weight``; ``learning_rate`` for its Adam).
-    :param generator_class: the SB3 algorithm of the generator (PPO by default).
+    :param generator_class: the SB3 algorithm of the generator (PPO by default), or its name in
+        ``stable_baselines3`` (``"SAC"``: the YAML and ``--set`` form). An off-policy one
+        (SAC) trains on its replay buffer with every sampled transition's reward recomputed by the
+        current learned reward (imitation's ``ReplayBufferRewardWrapper``), not the reward stored
+        when it was collected, which goes stale as the discriminator moves.
+    :param gen_train_timesteps: env steps of the generator per round, before the discriminator's
+        updates (imitation's name). Default: one PPO rollout (``n_steps * n_envs``); 1,000 for an
+        off-policy generator (imitation's own default there is one vectorized step).
     :param generator_kwargs: more keyword arguments of the generator.
     :param learning_rate, n_steps, batch_size, n_epochs, gamma, gae_lambda, ent_coef,
         clip_range, vf_coef, max_grad_norm: the generator's (SB3's names); None keeps SB3's default.
@@ -178,8 +207,9 @@ class AdversarialAlgorithm:
         allow_variable_horizon: bool | None = None,
         bc_pretrain_samples: int = 0,
         bc_kwargs: dict[str, Any] | None = None,
-        generator_class: type[BaseAlgorithm] = PPO,
+        generator_class: type[BaseAlgorithm] | str = PPO,
         generator_kwargs: dict[str, Any] | None = None,
+        gen_train_timesteps: int | None = None,
         learning_rate: Any = None,
         n_steps: int | None = None,
         batch_size: int | None = None,
@@ -208,6 +238,7 @@ class AdversarialAlgorithm:
             n_disc_updates_per_round=n_disc_updates_per_round,
             disc_learning_rate=disc_learning_rate,
             gen_replay_buffer_capacity=gen_replay_buffer_capacity,
+            gen_train_timesteps=gen_train_timesteps,
             bc_pretrain_samples=bc_pretrain_samples,
             bc_kwargs=bc_kwargs,
             generator_args={**gen_args, **(generator_kwargs or {})},
@@ -241,6 +272,7 @@ class AdversarialAlgorithm:
         self._logger = self._make_logger()
 
         gen_args.update(generator_kwargs or {})
+        generator_class = resolve_generator_class(generator_class)
         if normalize_policy_features:
             policy_kwargs = with_normalized_features(policy_kwargs)
         self.generator = generator_class(
@@ -250,6 +282,11 @@ class AdversarialAlgorithm:
             raise TypeError(
                 f"{self.algo_name} needs a stochastic generator policy to compute log pi(a|s); "
                 f"{type(self.generator.policy).__name__} is not one. Use PPO or SAC."
+            )
+        if bc_pretrain_samples and not isinstance(self.generator.policy, ActorCriticPolicy):
+            raise ValueError(
+                f"bc_pretrain_samples needs an actor-critic generator policy (PPO's): imitation's BC cannot "
+                f"clone into a {type(self.generator.policy).__name__}. Use bc_pretrain_samples=0 with it."
             )
         reward_net_kwargs = dict(reward_net_kwargs or {})
         reward_net_kwargs.setdefault("normalize_input_layer", RunningNorm if normalize_reward_input else None)
@@ -268,6 +305,9 @@ class AdversarialAlgorithm:
             n_disc_updates_per_round=n_disc_updates_per_round,
             disc_opt_kwargs={"lr": disc_learning_rate},
             gen_replay_buffer_capacity=gen_replay_buffer_capacity,
+            gen_train_timesteps=gen_train_timesteps
+            if gen_train_timesteps is not None or not isinstance(self.generator, OffPolicyAlgorithm)
+            else OFF_POLICY_ROUND_STEPS,
             allow_variable_horizon=allow_variable_horizon,
             custom_logger=self._logger,
         )
@@ -281,6 +321,8 @@ class AdversarialAlgorithm:
         # The same reward imitation's trainer wired in (reward_train.predict_processed), computed
         # without its per-call mode switches, which dominate a one-env rollout (step_reward.py).
         self.trainer.venv_wrapped.reward_fn = StepReward(self.generator_reward_norm or self.trainer.reward_train)
+        if isinstance(self.generator, OffPolicyAlgorithm):
+            self._relabel_replayed_rewards()
         #: The balance of the game after the last round: the discriminator's loss and its accuracy on
         #: each class (means over the round's updates, as imitation computed them), and on the round's
         #: last batch the means of the two terms of AIRL's logit ``f - log pi`` on each class:
@@ -293,6 +335,39 @@ class AdversarialAlgorithm:
         self._record_disc_batches()
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
+
+    def _relabel_replayed_rewards(self) -> None:
+        """Give an off-policy generator a replay buffer whose samples carry the current learned reward.
+
+        imitation's ``ReplayBufferRewardWrapper`` around SB3's buffer; the generator's reward as the
+        env steps get it, except that the output normalization (``normalize_reward_output``) is read
+        and not updated: its statistics follow the env steps, not the resampled ones.
+        """
+        gen = self.generator
+        if type(gen.replay_buffer) is not ReplayBuffer:
+            raise TypeError(
+                f"an off-policy generator needs SB3's plain ReplayBuffer (its rewards are relabelled); "
+                f"got {type(gen.replay_buffer).__name__}. Leave replay_buffer_class at its default."
+            )
+        inner = gen.replay_buffer
+        net = self.generator_reward_norm or self.trainer.reward_train
+        reward_kwargs = {"update_stats": False} if self.generator_reward_norm is not None else {}
+
+        def learned_reward(state: np.ndarray, action: np.ndarray, next_state: np.ndarray, done: np.ndarray) -> Any:
+            return net.predict_processed(state, action, next_state, done.reshape(-1), **reward_kwargs)
+
+        wrapper = ReplayBufferRewardWrapper(
+            inner.buffer_size,
+            inner.observation_space,
+            inner.action_space,
+            replay_buffer_class=ReplayBuffer,
+            reward_fn=learned_reward,
+            device=inner.device,
+            n_envs=inner.n_envs,
+            handle_timeout_termination=inner.handle_timeout_termination,
+        )
+        wrapper.replay_buffer = inner  # the generator's own buffer (same settings), not a second one
+        gen.replay_buffer = wrapper
 
     def _record_disc_batches(self) -> None:
         """Keep the last batch the discriminator trained on, for the logit's terms in :attr:`disc_stats`.
@@ -668,11 +743,16 @@ class AdversarialAlgorithm:
 
     def _replay_buffers(self) -> dict[str, Any]:
         """The buffers :meth:`save_replay_buffer` writes, by name (subclasses add theirs)."""
-        return {"generator_samples": self.trainer._gen_replay_buffer}
+        buffers = {"generator_samples": self.trainer._gen_replay_buffer}
+        if isinstance(self.generator.replay_buffer, ReplayBufferRewardWrapper):  # an off-policy generator's own
+            buffers["generator_replay"] = self.generator.replay_buffer.replay_buffer
+        return buffers
 
     def _load_replay_buffers(self, buffers: dict[str, Any]) -> None:
         """Put back what :meth:`_replay_buffers` returned."""
         self.trainer._gen_replay_buffer = buffers["generator_samples"]
+        if "generator_replay" in buffers:
+            self.generator.replay_buffer.replay_buffer = buffers["generator_replay"]
 
     def save_replay_buffer(self, path: str | os.PathLike | io.BufferedIOBase) -> None:
         """Save the replay buffers to a pickle, as SB3's off-policy ``save_replay_buffer`` does.

@@ -153,6 +153,7 @@ def validate_adversarial_args(
     n_disc_updates_per_round: Any,
     disc_learning_rate: Any,
     gen_replay_buffer_capacity: Any,
+    gen_train_timesteps: Any,
     bc_pretrain_samples: Any,
     bc_kwargs: Mapping[str, Any] | None,
     generator_args: Mapping[str, Any],
@@ -165,6 +166,7 @@ def validate_adversarial_args(
     check_number("n_disc_updates_per_round", n_disc_updates_per_round, low=1, integer=True)
     check_number("disc_learning_rate", disc_learning_rate, low=0, low_open=True)
     check_number("gen_replay_buffer_capacity", gen_replay_buffer_capacity, low=1, integer=True, optional=True)
+    check_number("gen_train_timesteps", gen_train_timesteps, low=1, integer=True, optional=True)
     check_number("bc_pretrain_samples", bc_pretrain_samples, low=0, integer=True, hint="0: no pretraining")
     validate_bc_args(bc_kwargs or {}, label="bc_kwargs['{}']")
     validate_generator_args(generator_args)
