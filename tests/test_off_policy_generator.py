@@ -97,3 +97,22 @@ def test_off_policy_generators_buffers_and_model_round_trip(cls, maze_demos, tmp
     )
     loaded.learn(200)  # training continues from the restored buffer
     assert loaded.generator.replay_buffer.replay_buffer.pos == 600
+
+
+def test_the_benchmarks_plain_generator_takes_the_same_keys():
+    """The oracle and the re-trainings get the generator a --set gives the adversarial methods."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_odirl.benchmark.methods import plain_generator
+
+    env = make_vec_env(MAZE, n_envs=2, seed=0)
+    generator = {
+        k: TINY_SAC[k] for k in ("generator_class", "generator_kwargs", "policy_kwargs", "gen_train_timesteps")
+    }
+    sac, steps = plain_generator("MlpPolicy", env, 0, {**generator, "n_steps": None, "n_epochs": None})
+    assert type(sac) is SAC and steps == 200 and sac.learning_starts == 50 and sac.batch_size == 32
+    sac, steps = plain_generator("MlpPolicy", env, 0, {"generator_class": "SAC"})
+    assert steps == OFF_POLICY_ROUND_STEPS
+    ppo, steps = plain_generator("MlpPolicy", env, 0, {"n_steps": 64, "gamma": None})
+    assert type(ppo) is PPO and steps == 128 and ppo.gamma == 0.99  # None: SB3's default

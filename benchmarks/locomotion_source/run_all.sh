@@ -33,6 +33,12 @@ CAND=${3:-imitation_tuned}
 # 0.09 by 700k) the generator finds the expert's actions so improbable (log pi of them -150 to -290
 # nats) that AIRL's logit f - log pi calls them expert without f, so f learns from the generator's
 # samples alone (issue #12; disc_stats' neg_log_pi_expert).
+# Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
+# SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
+# are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
+# replayed rewards are relabelled by the current learned reward. Why: PPO with zoo_ppo_64 on the TRUE
+# source reward peaks at 3,317 (0.43) by 300k and is at 2,063 at 600k, so no PPO-generator candidate
+# of that family can reach 0.5 in 1M steps.
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
@@ -68,6 +74,13 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
+  HalfCheetah:sac|Ant:sac)
+    GEN=(generator_class=SAC n_envs=1 n_steps=null n_epochs=null gae_lambda=null ent_coef=null batch_size=256
+         learning_rate=3e-4 gamma=0.99 "policy_kwargs=dict(net_arch=[256, 256])" gen_train_timesteps=1000
+         "generator_kwargs={learning_starts: 10000}")
+    [ "$PAIR" = Ant ] && GEN+=("env_kwargs={terminate_when_unhealthy: false}")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
   HalfCheetah:zoo_ppo_bc)   # the same, the generator starting from behaviour cloning (as on the paper's maze)
     GEN=(n_envs=1 n_steps=512 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
@@ -92,6 +105,7 @@ case "$PAIR:$CAND" in
 esac
 case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
 NORM=(normalize_reward_output=true normalize_policy_features=true)
+[ "$CAND" = sac ] && NORM=(normalize_reward_output=true normalize_policy_features=false)  # as rl-zoo's SAC
 STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
   tune)
@@ -102,7 +116,7 @@ case "${1:?tune or report}" in
         AIRL|GAIL) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
                      --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}" ;;
         PPO) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" \
-               --set "${GEN[@]}" normalize_policy_features=true ;;
+               --set "${GEN[@]}" "${NORM[1]}" ;;  # the generator alone (SAC for "sac") on the true reward
         *) echo "unknown stage $stage (AIRL, GAIL or PPO)" >&2; exit 2 ;;
       esac
     done

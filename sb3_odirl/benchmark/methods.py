@@ -59,6 +59,28 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
 DEMO_METHODS = ("AIRL", "ODIRL (paper)")
 
 
+def plain_generator(policy: str, env: Any, seed: int, kwargs: dict[str, Any]) -> tuple[Any, int]:
+    """The adversarial methods' generator alone (PPO, or ``generator_class``), and its steps per round.
+
+    The same keys as the facades take: ``generator_class`` and ``generator_kwargs`` (e.g. a SAC
+    generator's), ``gen_train_timesteps`` (default: one PPO rollout; 1,000 steps off-policy), so
+    that one ``--set`` gives every method of a candidate the same generator.
+    """
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    from sb3_odirl.adversarial import OFF_POLICY_ROUND_STEPS, resolve_generator_class
+
+    kwargs = {k: v for k, v in kwargs.items() if v is not None}  # None keeps SB3's default, as in the facades
+    cls = resolve_generator_class(kwargs.pop("generator_class", "PPO"))
+    round_steps = kwargs.pop("gen_train_timesteps", None)
+    kwargs.update(kwargs.pop("generator_kwargs", None) or {})
+    model = cls(policy, env, seed=seed, **kwargs)
+    if round_steps is None:
+        on_policy = isinstance(model, OnPolicyAlgorithm)
+        round_steps = model.n_steps * env.num_envs if on_policy else OFF_POLICY_ROUND_STEPS
+    return model, int(round_steps)
+
+
 def train_and_evaluate(
     label: str,
     seed: int,
@@ -86,7 +108,6 @@ def train_and_evaluate(
     lists the target steps (and demonstration samples for BC) each resume started from.
     """
     import torch as th
-    from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_odirl import AIRL, BC, DYNAIL, GAIL, ODIRL
@@ -117,8 +138,7 @@ def train_and_evaluate(
         kwargs["policy_kwargs"] = with_normalized_features(kwargs.get("policy_kwargs"))
     if algo == "ppo":
         env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed, env_kwargs=kwargs.pop("env_kwargs", None))
-        model: Any = PPO(policy, env, seed=seed, **kwargs)
-        per_round = model.n_steps * env.num_envs
+        model, per_round = plain_generator(policy, env, seed, kwargs)
     elif algo == "bc":
         model = BC(policy, env_id, seed=seed, **kwargs)
         per_round = model.batch_size
@@ -127,8 +147,7 @@ def train_and_evaluate(
         learned = load_run_model(out_dir, reward_of, seed, label)
         n_envs, env_kwargs = kwargs.pop("n_envs", 1), kwargs.pop("env_kwargs", None)  # None: the learned model's
         env = learned_reward_env(learned, env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
-        model = PPO(policy, env, seed=seed, **kwargs)
-        per_round = model.n_steps * env.num_envs
+        model, per_round = plain_generator(policy, env, seed, kwargs)
     elif algo == "airl_on_source":  # the target generator is the PPO oracle's; the source AIRL is airl.yml's
         pair = odirl_envs.pair_of(env_id)
         multiplier = kwargs.pop("update_multiplier", 1)
