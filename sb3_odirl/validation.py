@@ -101,9 +101,18 @@ def check_seed(seed: Any) -> None:
 
 
 def _check_number_or_schedule(name: str, value: Any, **bounds: Any) -> None:
-    """An SB3 argument that may also be a schedule (a callable of the remaining progress) or, for SAC, a string."""
-    if value is None or callable(value) or isinstance(value, str):
+    """An SB3 argument that may also be a schedule (a callable of the remaining progress) or SAC's ``"auto"``."""
+    if value is None or callable(value) or (isinstance(value, str) and value.startswith("auto")):
         return
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            raise TypeError(f"{name} must be a number or a schedule, got the string {value!r}.") from None
+        raise TypeError(
+            f"{name} must be a number, got the string {value!r}: YAML 1.1 (PyYAML) reads a number in "
+            f"exponent form without a dot as a string; write {name}: {float(value)!r} or !!float {value}."
+        )
     check_number(name, value, **bounds)
 
 

@@ -366,3 +366,13 @@ def test_check_number_accepts_numpy_numbers_and_schedules(maze_demos):
         **{**TINY, "learning_rate": lambda progress: 3e-4 * progress, "gamma": np.float32(0.99)},
     )
     assert math.isfinite(AIRL("MlpPolicy", MAZE, maze_demos, **{**TINY, "n_steps": np.int64(256)}).generator.n_steps)
+
+
+def test_a_number_that_yaml_read_as_a_string_names_the_fix(maze_demos):
+    with pytest.raises(TypeError, match=r"learning_rate must be a number, got the string '3e-4'.*!!float 3e-4"):
+        AIRL("MlpPolicy", MAZE, maze_demos, **{**TINY, "learning_rate": "3e-4"})
+    with pytest.raises(TypeError, match="gamma must be a number or a schedule, got the string 'high'"):
+        AIRL("MlpPolicy", MAZE, maze_demos, **{**TINY, "gamma": "high"})
+    from stable_baselines3 import SAC  # SAC's "auto" entropy coefficient is a string and passes
+
+    AIRL("MlpPolicy", MAZE, maze_demos, generator_class=SAC, ent_coef="auto_0.1", demo_batch_size=64)

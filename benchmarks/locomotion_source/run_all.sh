@@ -76,7 +76,7 @@ case "$PAIR:$CAND" in
     ;;
   HalfCheetah:sac|Ant:sac)
     GEN=(generator_class=SAC n_envs=1 n_steps=null n_epochs=null gae_lambda=null ent_coef=null batch_size=256
-         learning_rate=3e-4 gamma=0.99 "policy_kwargs=dict(net_arch=[256, 256])" gen_train_timesteps=1000
+         learning_rate=3.0e-4 gamma=0.99 "policy_kwargs=dict(net_arch=[256, 256])" gen_train_timesteps=1000
          "generator_kwargs={learning_starts: 10000}")
     [ "$PAIR" = Ant ] && GEN+=("env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
