@@ -36,9 +36,10 @@ CAND=${3:-imitation_tuned}
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
-# replayed rewards are relabelled by the current learned reward. Why: PPO with zoo_ppo_64 on the TRUE
-# source reward peaks at 3,317 (0.43) by 300k and is at 2,063 at 600k, so no PPO-generator candidate
-# of that family can reach 0.5 in 1M steps.
+# replayed rewards are relabelled by the current learned reward. Why: the generator's own sample
+# efficiency bounds AIRL's; PPO with zoo_ppo_64 on the TRUE source reward is at 0.43 at 300k and
+# dips to 0.30 at 600k before 0.61 at 800k, while SAC (the experts' algorithm) learns HalfCheetah
+# in far fewer steps.
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
