@@ -38,7 +38,7 @@ CAND=${3:-imitation_tuned}
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
 # replayed rewards are relabelled by the current learned reward. Why: the generator's own sample
 # efficiency bounds AIRL's; PPO with zoo_ppo_64 on the TRUE source reward is at 0.43 at 300k and
-# dips to 0.30 at 600k before 0.61 at 800k, while SAC (the experts' algorithm) learns HalfCheetah
+# dips to 0.28 at 600k before 0.60 at 800k, while SAC (the experts' algorithm) learns HalfCheetah
 # in far fewer steps.
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
