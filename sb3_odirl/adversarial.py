@@ -744,7 +744,7 @@ class AdversarialAlgorithm:
     def _replay_buffers(self) -> dict[str, Any]:
         """The buffers :meth:`save_replay_buffer` writes, by name (subclasses add theirs)."""
         buffers = {"generator_samples": self.trainer._gen_replay_buffer}
-        if isinstance(self.generator.replay_buffer, ReplayBufferRewardWrapper):  # an off-policy generator's own
+        if isinstance(getattr(self.generator, "replay_buffer", None), ReplayBufferRewardWrapper):  # off-policy: its own
             buffers["generator_replay"] = self.generator.replay_buffer.replay_buffer
         return buffers
 
