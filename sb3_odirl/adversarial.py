@@ -94,6 +94,17 @@ def resolve_generator_class(generator_class: type[BaseAlgorithm] | str) -> type[
     return generator_class
 
 
+def default_round_steps(generator: BaseAlgorithm) -> int:
+    """Generator steps per round when ``gen_train_timesteps`` is not given.
+
+    One rollout of an on-policy generator (``n_steps * n_envs``, as imitation); for an off-policy one
+    :data:`OFF_POLICY_ROUND_STEPS` (imitation's default there is one vectorized step).
+    """
+    if isinstance(generator, OffPolicyAlgorithm):
+        return OFF_POLICY_ROUND_STEPS
+    return generator.n_steps * generator.get_env().num_envs
+
+
 def env_id_of(venv: VecEnv) -> str | None:
     """The registered id of a VecEnv's envs, if they have one."""
     try:
@@ -305,9 +316,9 @@ class AdversarialAlgorithm:
             n_disc_updates_per_round=n_disc_updates_per_round,
             disc_opt_kwargs={"lr": disc_learning_rate},
             gen_replay_buffer_capacity=gen_replay_buffer_capacity,
-            gen_train_timesteps=gen_train_timesteps
-            if gen_train_timesteps is not None or not isinstance(self.generator, OffPolicyAlgorithm)
-            else OFF_POLICY_ROUND_STEPS,
+            gen_train_timesteps=default_round_steps(self.generator)
+            if gen_train_timesteps is None
+            else gen_train_timesteps,
             allow_variable_horizon=allow_variable_horizon,
             custom_logger=self._logger,
         )

@@ -105,8 +105,9 @@ case "$PAIR:$CAND" in
   *) echo "unknown pair or candidate $PAIR $CAND" >&2; exit 2 ;;
 esac
 case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
-NORM=(normalize_reward_output=true normalize_policy_features=true)
-[ "$CAND" = sac ] && NORM=(normalize_reward_output=true normalize_policy_features=false)  # as rl-zoo's SAC
+FEATURES=normalize_policy_features=true
+[ "$CAND" = sac ] && FEATURES=normalize_policy_features=false  # as rl-zoo's SAC
+NORM=(normalize_reward_output=true "$FEATURES")
 STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
   tune)
@@ -117,7 +118,7 @@ case "${1:?tune or report}" in
         AIRL|GAIL) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
                      --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}" ;;
         PPO) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" \
-               --set "${GEN[@]}" "${NORM[1]}" ;;  # the generator alone (SAC for "sac") on the true reward
+               --set "${GEN[@]}" "$FEATURES" ;;  # the generator alone (SAC for "sac") on the true reward
         *) echo "unknown stage $stage (AIRL, GAIL or PPO)" >&2; exit 2 ;;
       esac
     done

@@ -66,19 +66,14 @@ def plain_generator(policy: str, env: Any, seed: int, kwargs: dict[str, Any]) ->
     generator's), ``gen_train_timesteps`` (default: one PPO rollout; 1,000 steps off-policy), so
     that one ``--set`` gives every method of a candidate the same generator.
     """
-    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-
-    from sb3_odirl.adversarial import OFF_POLICY_ROUND_STEPS, resolve_generator_class
+    from sb3_odirl.adversarial import default_round_steps, resolve_generator_class
 
     kwargs = {k: v for k, v in kwargs.items() if v is not None}  # None keeps SB3's default, as in the facades
     cls = resolve_generator_class(kwargs.pop("generator_class", "PPO"))
     round_steps = kwargs.pop("gen_train_timesteps", None)
     kwargs.update(kwargs.pop("generator_kwargs", None) or {})
     model = cls(policy, env, seed=seed, **kwargs)
-    if round_steps is None:
-        on_policy = isinstance(model, OnPolicyAlgorithm)
-        round_steps = model.n_steps * env.num_envs if on_policy else OFF_POLICY_ROUND_STEPS
-    return model, int(round_steps)
+    return model, int(default_round_steps(model) if round_steps is None else round_steps)
 
 
 def train_and_evaluate(
