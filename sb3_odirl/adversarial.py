@@ -46,6 +46,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from tqdm.auto import tqdm
 
 import odirl_envs
+from sb3_odirl.expert_batches import fetch_expert_batches_in_bulk
 from sb3_odirl.step_reward import StepReward
 from sb3_odirl.validation import (
     TrainingDivergedError,
@@ -322,6 +323,7 @@ class AdversarialAlgorithm:
             allow_variable_horizon=allow_variable_horizon,
             custom_logger=self._logger,
         )
+        fetch_expert_batches_in_bulk(self.trainer)  # the same batches, without imitation's per-item fetch
         if self.vec_normalize is not None:
             self._normalize_generator_side(self.vec_normalize)
         self.generator_reward_norm: NormalizedRewardNet | None = None

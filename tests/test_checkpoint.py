@@ -82,7 +82,48 @@ def _tiny_odirl(demos):
 
 
 def _same_parameters(a, b) -> bool:
-    return all(th.equal(x, y) for x, y in zip(a.parameters(), b.parameters(), strict=True))
+    """The same parameters and buffers (running-norm statistics included)."""
+    sa, sb = a.state_dict(), b.state_dict()
+    return sa.keys() == sb.keys() and all(th.equal(sa[k], sb[k]) for k in sa)
+
+
+def _same_optimizer_state(a, b) -> bool:
+    sa, sb = a.state_dict()["state"], b.state_dict()["state"]
+    return sa.keys() == sb.keys() and all(th.equal(sa[i][k], sb[i][k]) for i in sa for k in sa[i])
+
+
+@pytest.mark.parametrize("algo", ["AIRL", "GAIL"])
+def test_adversarial_checkpoints_restore_every_normalizer_and_optimizer(tmp_path, maze_demos, algo):
+    """What a resumed locomotion run needs (issue #12): the policy's feature norm, the reward net's input
+    norm, the generator reward's output norm, both optimizers' moments and the generator replay."""
+    import sb3_odirl
+    from tests.test_odirl import TINY
+
+    kwargs = TINY if algo == "AIRL" else {k: v for k, v in TINY.items() if k != "reward_net_kwargs"}
+
+    def build():
+        cls = getattr(sb3_odirl, algo)
+        return cls(
+            "MlpPolicy",
+            "OdirlPointMazeHardExploration-target-v0",
+            maze_demos,
+            seed=3,
+            normalize_policy_features=True,
+            normalize_reward_output=True,
+            **kwargs,
+        )
+
+    model = build().learn(768)
+    ckpt = RunCheckpoint(tmp_path / algo, {})
+    ckpt.save(model, {"history": [], "points_done": 1, "resumed": []})
+    restored = ckpt.restore(build(), ckpt.load())
+    assert _same_parameters(restored.generator.policy, model.generator.policy)
+    assert _same_parameters(restored.reward_net, model.reward_net)
+    assert _same_parameters(restored.generator_reward_norm, model.generator_reward_norm)
+    assert model.generator_reward_norm.normalize_output_layer.count > 0
+    assert _same_optimizer_state(restored.generator.policy.optimizer, model.generator.policy.optimizer)
+    assert _same_optimizer_state(restored.trainer._disc_opt, model.trainer._disc_opt)
+    assert restored.trainer._gen_replay_buffer.size() == model.trainer._gen_replay_buffer.size() > 0
 
 
 def test_odirl_checkpoint_restores_the_classifiers_buffers_and_their_sampling(tmp_path, maze_demos):
