@@ -129,12 +129,27 @@ def make_env(env: str | VecEnv, n_envs: int, seed: int | None, env_kwargs: dict[
     return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=RolloutInfoWrapper, env_kwargs=env_kwargs)
 
 
-def load_demonstrations(demonstrations: Any, env_id: str | None) -> tuple[Sequence[Trajectory], str | None]:
-    """Demonstrations as imitation trajectories, and how to find them again (for ``save``)."""
+def load_demonstrations(
+    demonstrations: Any, env_id: str | None, n_episodes: int | None = None
+) -> tuple[Sequence[Trajectory], str | None]:
+    """Demonstrations as imitation trajectories, and how to find them again (for ``save``).
+
+    :param n_episodes: with ``demonstrations=None``, the pair's bundled episodes cut or topped up to
+        this many (:func:`~sb3_odirl.demonstrations.expert_demonstrations`); None: the bundle as it is.
+    """
+    if n_episodes is not None and demonstrations is not None:
+        raise ValueError(
+            "demonstration_episodes sizes the pair's bundled demonstrations; with your own `demonstrations=` "
+            "pass the episodes you want to use and leave demonstration_episodes=None."
+        )
     if demonstrations is None:
         if env_id is None:
             raise ValueError("No demonstrations given and the env is not a registered pair; pass `demonstrations=`.")
         pair = odirl_envs.pair_of(env_id)
+        if n_episodes is not None:
+            from sb3_odirl.demonstrations import expert_demonstrations
+
+            return expert_demonstrations(pair.name, n_episodes), f"bundled:{pair.name}"
         return odirl_envs.load_demonstrations(pair.name), f"bundled:{pair.name}"
     if isinstance(demonstrations, (str, os.PathLike)):
         path = pathlib.Path(demonstrations)
@@ -180,6 +195,11 @@ class AdversarialAlgorithm:
         samples (0: no pretraining; the adversarial game then starts from a random policy).
     :param bc_kwargs: imitation ``bc.BC`` arguments of that pretraining (``batch_size``,
         ``ent_weight``, ``l2_weight``; ``learning_rate`` for its Adam).
+    :param demonstration_episodes: with ``demonstrations=None``, how many of the pair's expert episodes
+        to learn from: fewer than the bundle holds takes its first ones, more tops it up with new
+        episodes of the bundled expert, generated once and cached
+        (:func:`~sb3_odirl.demonstrations.expert_demonstrations`; the paper's code used 1,000
+        locomotion episodes). None: the bundle as it is.
     :param generator_class: the SB3 algorithm of the generator (PPO by default), or its name in
         ``stable_baselines3`` (``"SAC"``: the YAML and ``--set`` form). An off-policy one
         (SAC) trains on its replay buffer with every sampled transition's reward recomputed by the
@@ -219,6 +239,7 @@ class AdversarialAlgorithm:
         allow_variable_horizon: bool | None = None,
         bc_pretrain_samples: int = 0,
         bc_kwargs: dict[str, Any] | None = None,
+        demonstration_episodes: int | None = None,
         generator_class: type[BaseAlgorithm] | str = PPO,
         generator_kwargs: dict[str, Any] | None = None,
         gen_train_timesteps: int | None = None,
@@ -253,6 +274,7 @@ class AdversarialAlgorithm:
             gen_train_timesteps=gen_train_timesteps,
             bc_pretrain_samples=bc_pretrain_samples,
             bc_kwargs=bc_kwargs,
+            demonstration_episodes=demonstration_episodes,
             generator_args={**gen_args, **(generator_kwargs or {})},
             seed=seed,
             verbose=verbose,
@@ -269,7 +291,7 @@ class AdversarialAlgorithm:
         self.env = make_env(env, n_envs, seed, self.env_kwargs)
         self.env_id = env_id_of(self.env)
         self.pair = odirl_envs.pair_of(self.env_id) if self.env_id in odirl_envs.env_ids() else None
-        demos, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id)
+        demos, self._demonstrations_ref = load_demonstrations(demonstrations, self.env_id, demonstration_episodes)
         self.demonstrations = check_demonstrations(demos, self.env, demo_batch_size)
         self._check_extra_args()
         if allow_variable_horizon is None:

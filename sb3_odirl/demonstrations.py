@@ -141,6 +141,64 @@ def add_random_baseline(pair_name: str, n_episodes: int = 10, seed: int = 2000) 
     return stats["random"]
 
 
+#: Where :func:`expert_demonstrations` keeps the episodes it generated (``$SB3_ODIRL_CACHE`` overrides it).
+DEFAULT_CACHE = pathlib.Path.home() / ".cache" / "sb3_odirl"
+
+
+def expert_demonstrations(
+    pair_name: str, n_episodes: int, cache_dir: str | os.PathLike | None = None
+) -> list[TrajectoryWithRew]:
+    """A pair's bundled source demonstrations, cut or topped up to ``n_episodes`` with its bundled expert's episodes.
+
+    The bundle keeps few episodes (the package data stays small); the paper's code learned from 1,000
+    locomotion episodes (1M transitions). The episodes beyond the bundle are new deterministic episodes
+    of the bundled expert in the source, run as :func:`bundle` ran the bundle's own (one env, seeded
+    once) with the bundle's seed + 1, so none repeats a bundled one. They are made once per expert
+    file and kept in ``cache_dir`` (default ``$SB3_ODIRL_CACHE`` or ``~/.cache/sb3_odirl``); a
+    later request for as many or fewer reads them back (its first ones), so on one machine the same
+    request gives the same episodes. Fewer episodes than the bundle holds: its first ``n_episodes``.
+
+    :param pair_name: a pair with a bundled SAC expert (the paper's maze bundles scripted
+        demonstrations instead: regenerate those with ``python -m sb3_odirl.experts``).
+    :param n_episodes: how many episodes in all.
+    """
+    from odirl_envs.bundled import load_stats
+
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+        raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}.")
+    pair = odirl_envs.pair_of(pair_name)
+    bundled = list(odirl_envs.load_demonstrations(pair.name))
+    if n_episodes <= len(bundled):
+        return bundled[:n_episodes]
+    stats = load_stats(pair.name)
+    if stats.get("expert", {}).get("algo") != "SAC":
+        raise ValueError(
+            f"{pair.name} bundles {len(bundled)} demonstration episodes of a {stats.get('expert', {}).get('algo')} "
+            f"expert, not a SAC one: more cannot be generated here. Ask for at most {len(bundled)}."
+        )
+    extra, seed = int(n_episodes) - len(bundled), int(stats["source"]["seed"]) + 1
+    expert_file = data_dir(pair.name) / EXPERT_FILE
+    root = pathlib.Path(cache_dir or os.environ.get("SB3_ODIRL_CACHE") or DEFAULT_CACHE) / "demonstrations"
+    key = f"{pair.name}-expert{sha256(expert_file)[:16]}-seed{seed}"
+    cached = sorted(
+        (int(p.name.rsplit("-", 1)[1].removesuffix("episodes")), p) for p in root.glob(f"{key}-*episodes") if p.is_dir()
+    )
+    for count, path in cached:
+        if count >= extra:  # episodes come in order from one env: any longer run starts with these
+            return bundled + list(serialize.load_with_rewards(path))[:extra]
+    expert = odirl_envs.load_expert(pair.name)
+    episodes = run_expert(expert, pair.source_id, extra, seed).trajectories
+    path = root / f"{key}-{extra}episodes"
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    serialize.save(tmp, episodes)
+    try:
+        os.replace(tmp, path)  # a cache entry is complete or absent
+    except OSError:  # another process wrote the same entry meanwhile: theirs is the same episodes
+        shutil.rmtree(tmp, ignore_errors=True)
+    return bundled + episodes
+
+
 def sha256(path: str | os.PathLike) -> str:
     """Hex SHA-256 of a file."""
     h = hashlib.sha256()

@@ -168,6 +168,7 @@ def validate_adversarial_args(
     generator_args: Mapping[str, Any],
     seed: Any,
     verbose: Any,
+    demonstration_episodes: Any = None,
 ) -> None:
     """Check every numeric argument of the adversarial facades (AIRL, GAIL, ODIRL) before anything is built."""
     check_number("n_envs", n_envs, low=1, integer=True)
@@ -177,6 +178,9 @@ def validate_adversarial_args(
     check_number("gen_replay_buffer_capacity", gen_replay_buffer_capacity, low=1, integer=True, optional=True)
     check_number("gen_train_timesteps", gen_train_timesteps, low=1, integer=True, optional=True)
     check_number("bc_pretrain_samples", bc_pretrain_samples, low=0, integer=True, hint="0: no pretraining")
+    check_number(
+        "demonstration_episodes", demonstration_episodes, low=1, integer=True, optional=True, hint="None: the bundle"
+    )
     validate_bc_args(bc_kwargs or {}, label="bc_kwargs['{}']")
     validate_generator_args(generator_args)
     check_seed(seed)

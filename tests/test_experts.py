@@ -199,3 +199,67 @@ def test_the_recorded_random_baseline_is_what_the_seeded_random_policy_gets():
     for name in odirl_envs.PAIRS:  # every pair has one: the 0 of its normalized scores
         random = odirl_envs.load_stats(name)["random"]
         assert random["source"]["return_mean"] < odirl_envs.load_stats(name)["source"]["return_mean"]
+
+
+HARD_MAZE = "OdirlPointMazeHardExploration"
+
+
+def test_expert_demonstrations_top_up_the_bundle_with_new_cached_expert_episodes(tmp_path, monkeypatch):
+    monkeypatch.delenv("SB3_ODIRL_CACHE", raising=False)
+    bundle = list(odirl_envs.load_demonstrations(HARD_MAZE))
+    n = len(bundle)
+    demos = demonstrations.expert_demonstrations(HARD_MAZE, n + 3, cache_dir=tmp_path)
+    assert len(demos) == n + 3
+    for ours, theirs in zip(demos[:n], bundle, strict=True):  # the bundle first, as it is
+        np.testing.assert_array_equal(ours.obs, theirs.obs)
+    new = demos[n:]
+    starts = {tuple(t.obs[0]) for t in bundle}
+    assert all(tuple(t.obs[0]) not in starts for t in new)  # new episodes, none a bundled one again
+    assert len({tuple(t.obs[0]) for t in new}) == 3
+    # They are the bundled expert's: its deterministic actions on their own states.
+    expert = odirl_envs.load_expert(HARD_MAZE)
+    np.testing.assert_allclose(expert.predict(new[0].obs[:-1], deterministic=True)[0], new[0].acts, atol=1e-5)
+    (entry,) = (tmp_path / "demonstrations").iterdir()
+    assert entry.name.endswith("-3episodes")
+
+    def no_rollouts(*args, **kwargs):
+        raise AssertionError("the cached episodes should have been read back")
+
+    monkeypatch.setattr(demonstrations, "run_expert", no_rollouts)
+    again = demonstrations.expert_demonstrations(HARD_MAZE, n + 2, cache_dir=tmp_path)  # fewer: a prefix of the cache
+    assert len(again) == n + 2
+    for ours, theirs in zip(again[n:], new[:2], strict=True):
+        np.testing.assert_array_equal(ours.obs, theirs.obs)
+        np.testing.assert_array_equal(ours.acts, theirs.acts)
+    fewer = demonstrations.expert_demonstrations(HARD_MAZE, 4, cache_dir=tmp_path)
+    assert [len(t.acts) for t in fewer] == [len(t.acts) for t in bundle[:4]]
+    np.testing.assert_array_equal(fewer[3].obs, bundle[3].obs)
+
+
+def test_expert_demonstrations_refuse_what_they_cannot_make(tmp_path):
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="positive integer"):
+            demonstrations.expert_demonstrations(HARD_MAZE, bad, cache_dir=tmp_path)
+    n = len(odirl_envs.load_demonstrations("OdirlPointMaze"))
+    with pytest.raises(ValueError, match=f"scripted expert, not a SAC one.*at most {n}"):
+        demonstrations.expert_demonstrations("OdirlPointMaze", n + 1, cache_dir=tmp_path)
+
+
+def test_facades_learn_from_the_episodes_asked_for_and_keep_them_through_save(tmp_path, monkeypatch):
+    from sb3_odirl import AIRL
+    from tests.test_odirl import TINY
+
+    monkeypatch.setenv("SB3_ODIRL_CACHE", str(tmp_path / "cache"))
+    env_id = "OdirlPointMazeHardExploration-target-v0"
+    n = len(odirl_envs.load_demonstrations(HARD_MAZE))
+    model = AIRL("MlpPolicy", env_id, demonstration_episodes=n + 1, seed=0, **TINY)
+    assert len(model.demonstrations) == n + 1
+    model.save(tmp_path / "airl.zip")
+    loaded = AIRL.load(tmp_path / "airl.zip")
+    assert len(loaded.demonstrations) == n + 1
+    np.testing.assert_array_equal(loaded.demonstrations[-1].obs, model.demonstrations[-1].obs)
+    assert len(AIRL("MlpPolicy", env_id, demonstration_episodes=2, seed=0, **TINY).demonstrations) == 2
+    with pytest.raises(ValueError, match="leave demonstration_episodes=None"):
+        AIRL("MlpPolicy", env_id, list(model.demonstrations), demonstration_episodes=2, **TINY)
+    with pytest.raises(ValueError, match="demonstration_episodes"):
+        AIRL("MlpPolicy", env_id, demonstration_episodes=0, **TINY)
