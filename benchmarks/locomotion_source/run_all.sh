@@ -40,6 +40,10 @@ CAND=${3:-imitation_tuned}
 # efficiency bounds AIRL's; PPO with zoo_ppo_64 on the TRUE source reward is at 0.43 at 300k and
 # dips to 0.28 at 600k before 0.60 at 800k, while SAC (the experts' algorithm) learns HalfCheetah
 # in far fewer steps.
+# Candidate "sac_64": "sac" with 64x64 nets and fused Adam (optimizer_kwargs fused=True; SAC's own
+# Adam has no eps override): SAC's cost is its one gradient step per env step, 57 ms per step with
+# 256x256 on this machine against 26 ms with 64x64 fused (HalfCheetah, beside two runs), while AIRL
+# with the 256x256 SAC generator was the best AIRL of the screen at 100k (2,141).
 # Candidate "zoo_ppo_bc": zoo_ppo with the generator cloned from the demonstrations first (1M
 # demonstration samples, 40 passes), the lever that made AIRL imitate on the paper's maze.
 case "$PAIR:$CAND" in
@@ -82,6 +86,13 @@ case "$PAIR:$CAND" in
     [ "$PAIR" = Ant ] && GEN+=("env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
+  HalfCheetah:sac_64|Ant:sac_64)
+    GEN=(generator_class=SAC n_envs=1 n_steps=null n_epochs=null gae_lambda=null ent_coef=null batch_size=256
+         learning_rate=3.0e-4 gamma=0.99 "policy_kwargs=dict(net_arch=[64, 64], optimizer_kwargs=dict(fused=True))"
+         gen_train_timesteps=1000 "generator_kwargs={learning_starts: 10000}")
+    [ "$PAIR" = Ant ] && GEN+=("env_kwargs={terminate_when_unhealthy: false}")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
   HalfCheetah:zoo_ppo_bc)   # the same, the generator starting from behaviour cloning (as on the paper's maze)
     GEN=(n_envs=1 n_steps=512 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
@@ -106,7 +117,7 @@ case "$PAIR:$CAND" in
 esac
 case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
 FEATURES=normalize_policy_features=true
-[ "$CAND" = sac ] && FEATURES=normalize_policy_features=false  # as rl-zoo's SAC
+case "$CAND" in sac|sac_64) FEATURES=normalize_policy_features=false ;; esac  # as rl-zoo's SAC
 NORM=(normalize_reward_output=true "$FEATURES")
 STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
