@@ -385,11 +385,10 @@ class AdversarialAlgorithm:
                 f"got {type(gen.replay_buffer).__name__}. Leave replay_buffer_class at its default."
             )
         inner = gen.replay_buffer
-        net = self.generator_reward_norm or self.trainer.reward_train
-        reward_kwargs = {"update_stats": False} if self.generator_reward_norm is not None else {}
+        reward = StepReward(self.generator_reward_norm or self.trainer.reward_train, update_stats=False)
 
         def learned_reward(state: np.ndarray, action: np.ndarray, next_state: np.ndarray, done: np.ndarray) -> Any:
-            return net.predict_processed(state, action, next_state, done.reshape(-1), **reward_kwargs)
+            return reward(state, action, next_state, done.reshape(-1))
 
         wrapper = ReplayBufferRewardWrapper(
             inner.buffer_size,

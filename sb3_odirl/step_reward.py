@@ -29,10 +29,14 @@ class StepReward:
 
     :param net: the generator's reward (``trainer.reward_train``, or imitation's
         ``NormalizedRewardNet`` around it).
+    :param update_stats: ``predict_processed``'s: whether each call updates the outermost output
+        normalization's running statistics (imitation does not pass it on to inner ones): True for env
+        steps, False for relabelling replayed samples.
     """
 
-    def __init__(self, net: RewardNet) -> None:
+    def __init__(self, net: RewardNet, update_stats: bool = True) -> None:
         self.net = net
+        self.update_stats = update_stats
         self.norms: list[NormalizedRewardNet] = []  # outermost first
         core = net
         while isinstance(core, NormalizedRewardNet):
@@ -63,7 +67,8 @@ class StepReward:
     def __call__(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray, done: np.ndarray) -> np.ndarray:
         """The processed rewards of a batch of transitions, shape ``(batch_size,)``."""
         if not self.fast:
-            return self.net.predict_processed(state, action, next_state, done)
+            kwargs = {} if self.update_stats or not self.norms else {"update_stats": False}
+            return self.net.predict_processed(state, action, next_state, done, **kwargs)
         old_mode = self.net.training
         self._set_training(False)
         try:
@@ -75,7 +80,8 @@ class StepReward:
                 for norm in reversed(self.norms):  # innermost first, as the nested calls return
                     rew_th = th.tensor(out, device=norm.device)
                     out = norm.normalize_output_layer(rew_th).detach().cpu().numpy().flatten()
-                    norm.normalize_output_layer.update_stats(rew_th)
+                    if self.update_stats or norm is not self.norms[0]:  # imitation passes it to the outermost
+                        norm.normalize_output_layer.update_stats(rew_th)
         finally:
             self._set_training(old_mode)
         return out

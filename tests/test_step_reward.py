@@ -23,17 +23,18 @@ def transitions(rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
     return obs, acts, obs + rng.normal(scale=0.05, size=obs.shape).astype(np.float32), np.zeros(n, dtype=bool)
 
 
-def assert_same_as_predict_processed(net: RewardNet, training: bool) -> None:
+def assert_same_as_predict_processed(net: RewardNet, training: bool, update_stats: bool = True) -> None:
     """Both ways on two copies of ``net``: the same rewards, parameters, buffers and modes, call after call."""
     fast_net, reference = copy.deepcopy(net), copy.deepcopy(net)
     fast_net.train(training)
     reference.train(training)
-    step_reward = StepReward(fast_net)
+    step_reward = StepReward(fast_net, update_stats=update_stats)
     assert step_reward.fast
+    kwargs = {} if update_stats else {"update_stats": False}
     rng = np.random.default_rng(0)
     for n in (1, 1, 3, 8, 1):
         batch = transitions(rng, n)
-        np.testing.assert_array_equal(step_reward(*batch), reference.predict_processed(*batch))
+        np.testing.assert_array_equal(step_reward(*batch), reference.predict_processed(*batch, **kwargs))
         fast_state, reference_state = fast_net.state_dict(), reference.state_dict()
         assert fast_state.keys() == reference_state.keys()
         for key in fast_state:  # running-norm statistics included
@@ -65,10 +66,17 @@ def test_gail_dynail_and_odirl_generator_rewards_are_predict_processed(maze_demo
         assert_same_as_predict_processed(model.trainer.venv_wrapped.reward_fn.net, training=True)
 
 
-def test_two_normalizations_nest_as_imitation_nests_them(maze_demos):
+@pytest.mark.parametrize("update_stats", [True, False])
+def test_two_normalizations_nest_as_imitation_nests_them(maze_demos, update_stats):
     model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY)
     twice = NormalizedRewardNet(NormalizedRewardNet(model.trainer.reward_train, RunningNorm), RunningNorm)
-    assert_same_as_predict_processed(twice, training=True)
+    assert_same_as_predict_processed(twice, training=True, update_stats=update_stats)
+
+
+def test_relabelling_reads_the_output_normalization_without_updating_it(maze_demos):
+    model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, normalize_reward_output=True, **TINY)
+    model.generator_reward_norm.normalize_output_layer.update_stats(th.tensor([1.0, 3.0, -2.0]))
+    assert_same_as_predict_processed(model.generator_reward_norm, training=True, update_stats=False)
 
 
 class _Doubled(NormalizedRewardNet):
