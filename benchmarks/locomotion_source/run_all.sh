@@ -73,7 +73,8 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64_logstd-1)
+  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4)   # _disc4 for GAIL: with 16 updates its
+    # discriminator saturates (logit -30..-13 on 3/4 of the generator's samples at 400k) and softplus(logit) ~ 0
     GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
