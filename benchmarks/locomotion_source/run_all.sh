@@ -33,6 +33,9 @@ CAND=${3:-imitation_tuned}
 # 0.09 by 700k) the generator finds the expert's actions so improbable (log pi of them -150 to -290
 # nats) that AIRL's logit f - log pi calls them expert without f, so f learns from the generator's
 # samples alone (issue #12; disc_stats' neg_log_pi_expert).
+# Candidate "zoo_ppo_64_logstd-1_ent": zoo_ppo_64_logstd-1 with ent_coef 0.01 (DYNAIL's HalfCheetah PPO,
+# also on imitation): with 4e-4 the generator narrowed (own -log pi 2.5 -> 0.7 nats) and the expert's
+# actions grew improbable under it (-log pi 19 -> 162 nats over 1M), AIRL flat at 0.40-0.47 from 500k.
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
@@ -77,6 +80,12 @@ case "$PAIR:$CAND" in
     # discriminator saturates (logit -30..-13 on 3/4 of the generator's samples at 400k) and softplus(logit) ~ 0
     GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  HalfCheetah:zoo_ppo_64_logstd-1_ent)
+    GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
+         clip_range=0.1 ent_coef=0.01 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
