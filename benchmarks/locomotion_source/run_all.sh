@@ -5,6 +5,7 @@
 #   bash benchmarks/locomotion_source/run_all.sh tune HalfCheetah [candidate]   # one worker per pair and core
 #   bash benchmarks/locomotion_source/run_all.sh tune Ant
 #   bash benchmarks/locomotion_source/run_all.sh report HalfCheetah # seeds 0-2 with the zoo_configs settings
+#   (SEEDS=0 STAGES=AIRL ... report HalfCheetah: one worker's share)
 # Resumable: finished runs are skipped, a killed run continues from its last evaluation point.
 # Scores: python -m sb3_odirl.benchmark.table benchmarks/tuning/locomotion_source/* (random 0, expert 1).
 set -euo pipefail
@@ -12,7 +13,8 @@ cd "$(dirname "$0")/../.."
 PY=.venv/bin/python
 PAIR=${2:?HalfCheetah or Ant}
 ENV=Odirl${PAIR}-source-v0
-N=${N:-3000000}   # tuning budget per run (the issue allows up to 5M)
+N_GIVEN=${N:-}
+N=${N:-3000000}   # tuning budget per run (the issue allows up to 5M); report: the YAML's unless N is given
 compare() { "$PY" -m sb3_odirl.benchmark.compare --env "$ENV" --evals 10 --episodes 5 "$@"; }
 CAND=${3:-imitation_tuned}
 # Candidate "imitation_tuned": imitation's tuned_hps for seals HalfCheetah / Ant (README, design
@@ -144,7 +146,13 @@ case "${1:?tune or report}" in
       esac
     done
     ;;
-  report)
-    compare --seeds 0,1,2 --methods AIRL GAIL "PPO (ground truth)" --out "benchmarks/locomotion_source/${PAIR}"
+  report)   # the zoo_configs settings (no --set); SEEDS and STAGES split the runs between workers
+    methods=()
+    for stage in $STAGES; do
+      case $stage in AIRL|GAIL) methods+=("$stage") ;; PPO) methods+=("PPO (ground truth)") ;;
+        *) echo "unknown stage $stage (AIRL, GAIL or PPO)" >&2; exit 2 ;; esac
+    done
+    budget=(); [ -z "$N_GIVEN" ] || budget=(-n "$N")
+    compare --seeds "${SEEDS:-0,1,2}" "${budget[@]}" --methods "${methods[@]}" --out "benchmarks/locomotion_source/${PAIR}"
     ;;
 esac
