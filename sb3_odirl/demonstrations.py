@@ -171,9 +171,10 @@ def expert_demonstrations(
     if n_episodes <= len(bundled):
         return bundled[:n_episodes]
     stats = load_stats(pair.name)
-    if stats.get("expert", {}).get("algo") != "SAC":
+    algo = stats.get("expert", {}).get("algo")
+    if algo != "SAC":
         raise ValueError(
-            f"{pair.name} bundles {len(bundled)} demonstration episodes of a {stats.get('expert', {}).get('algo')} "
+            f"{pair.name} bundles {len(bundled)} demonstration episodes of a {algo} "
             f"expert, not a SAC one: more cannot be generated here. Ask for at most {len(bundled)}."
         )
     extra, seed = int(n_episodes) - len(bundled), int(stats["source"]["seed"]) + 1

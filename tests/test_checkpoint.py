@@ -97,9 +97,10 @@ def test_adversarial_checkpoints_restore_every_normalizer_and_optimizer(tmp_path
     """What a resumed locomotion run needs (issue #12): the policy's feature norm, the reward net's input
     norm, the generator reward's output norm, both optimizers' moments and the generator replay."""
     import sb3_odirl
+    from tests.test_normalization import GAIL_TINY
     from tests.test_odirl import TINY
 
-    kwargs = TINY if algo == "AIRL" else {k: v for k, v in TINY.items() if k != "reward_net_kwargs"}
+    kwargs = TINY if algo == "AIRL" else GAIL_TINY
 
     def build():
         cls = getattr(sb3_odirl, algo)

@@ -78,30 +78,21 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4)   # _disc4 for GAIL: with 16 updates its
-    # discriminator saturates (logit -30..-13 on 3/4 of the generator's samples at 400k) and softplus(logit) ~ 0
+  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent)
+    # _disc4 for GAIL: with 16 updates its discriminator saturates (logit -30..-13 on 3/4 of the
+    # generator's samples at 400k) and softplus(logit) ~ 0; _ent: ent_coef 0.01 instead of rl-zoo's
+    ent=0.000401762; [ "$CAND" = zoo_ppo_64_logstd-1_ent ] && ent=0.01
     GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
-         clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
+         clip_range=0.1 ent_coef=$ent vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64_logstd-1_ent)
-    GEN=(n_envs=8 n_steps=64 batch_size=64 n_epochs=20 learning_rate=2.0633e-5 gamma=0.98 gae_lambda=0.92
-         clip_range=0.1 ent_coef=0.01 vf_coef=0.58096 max_grad_norm=0.8
-         "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
-    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
-    ;;
-  HalfCheetah:sac|Ant:sac)
+  HalfCheetah:sac|Ant:sac|HalfCheetah:sac_64|Ant:sac_64)
+    nets="dict(net_arch=[256, 256])"
+    [ "$CAND" = sac_64 ] && nets="dict(net_arch=[64, 64], optimizer_kwargs=dict(fused=True))"
     GEN=(generator_class=SAC n_envs=1 n_steps=null n_epochs=null gae_lambda=null ent_coef=null batch_size=256
-         learning_rate=3.0e-4 gamma=0.99 "policy_kwargs=dict(net_arch=[256, 256])" gen_train_timesteps=1000
+         learning_rate=3.0e-4 gamma=0.99 "policy_kwargs=$nets" gen_train_timesteps=1000
          "generator_kwargs={learning_starts: 10000}")
-    [ "$PAIR" = Ant ] && GEN+=("env_kwargs={terminate_when_unhealthy: false}")
-    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
-    ;;
-  HalfCheetah:sac_64|Ant:sac_64)
-    GEN=(generator_class=SAC n_envs=1 n_steps=null n_epochs=null gae_lambda=null ent_coef=null batch_size=256
-         learning_rate=3.0e-4 gamma=0.99 "policy_kwargs=dict(net_arch=[64, 64], optimizer_kwargs=dict(fused=True))"
-         gen_train_timesteps=1000 "generator_kwargs={learning_starts: 10000}")
     [ "$PAIR" = Ant ] && GEN+=("env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
