@@ -103,19 +103,64 @@ class AIRL(AdversarialAlgorithm):
         return self.trainer_class(**kwargs)
 
 
+#: GAIL's generator reward: imitation's ``-log(1 - D) = softplus(logit)``, or the logit ``log D - log(1 - D)``.
+GAIL_POLICY_REWARDS = ("softplus", "logit")
+
+
+class LogitRewardGAILTrainer(imitation_gail.GAIL):
+    """imitation's GAIL whose generator is rewarded with the discriminator's logit ``log D - log(1 - D)``.
+
+    imitation's ``-log(1 - D) = softplus(logit)`` vanishes where the discriminator is sure a sample
+    is the generator's (logit -13 to -30 on HalfCheetah: reward 1e-6 to 0, the same for every such
+    sample), so the generator loses its signal exactly where it is furthest from the expert; the
+    logit keeps the ordering there. The discriminator and its training are imitation's, unchanged.
+    Only the two reward properties differ, hence a subclass rather than a wrapper.
+    """
+
+    @property
+    def reward_train(self) -> RewardNet:
+        """The discriminator's logit (the reward net itself)."""
+        return self._reward_net
+
+    @property
+    def reward_test(self) -> RewardNet:
+        """The same logit: what the generator was trained on, for evaluation and re-training."""
+        return self._reward_net
+
+
 class GAIL(AdversarialAlgorithm):
     """Generative adversarial imitation learning (Ho & Ermon, 2016) through imitation's ``GAIL``, SB3-style.
 
+    :param policy_reward: what the generator maximizes. ``"softplus"`` (default): imitation's
+        ``-log(1 - D) = softplus(logit)``. ``"logit"``: ``log D - log(1 - D)``, the logit itself
+        (:class:`LogitRewardGAILTrainer`; not saturated where ``D`` is near 0, i.e. where the
+        discriminator is sure a sample is the generator's). Not GAIL's paper: a named option.
     :param kwargs: see :class:`~sb3_odirl.adversarial.AdversarialAlgorithm`.
     """
 
     algo_name = "GAIL"
 
+    def __init__(
+        self,
+        policy: Any = "MlpPolicy",
+        env: Any = "OdirlPointMaze-target-v1",
+        demonstrations: Any = None,
+        *,
+        policy_reward: Literal["softplus", "logit"] = "softplus",
+        **kwargs: Any,
+    ) -> None:
+        if policy_reward not in GAIL_POLICY_REWARDS:
+            raise ValueError(f"GAIL's policy_reward must be one of {GAIL_POLICY_REWARDS}, got {policy_reward!r}.")
+        self.policy_reward = policy_reward
+        self._subclass_kwargs = {**getattr(self, "_subclass_kwargs", {}), "policy_reward": policy_reward}
+        super().__init__(policy, env, demonstrations, **kwargs)
+
     def _make_reward_net(self, kwargs: dict[str, Any]) -> RewardNet:
         return BasicRewardNet(self.env.observation_space, self.env.action_space, **kwargs)
 
     def _make_trainer(self, **kwargs: Any) -> Any:
-        return imitation_gail.GAIL(**kwargs)
+        trainer_class = LogitRewardGAILTrainer if self.policy_reward == "logit" else imitation_gail.GAIL
+        return trainer_class(**kwargs)
 
 
 class BC:

@@ -216,6 +216,29 @@ def test_logit_policy_reward_is_f_minus_log_pi(cls, maze_demos, tmp_path):
     assert "PolicyLogitRewardCallback" in repr(loaded.trainer.gen_callback.callbacks)
 
 
+def test_gail_logit_policy_reward_is_the_unsaturated_logit(maze_demos, tmp_path):
+    """GAIL(policy_reward='logit'): the generator's rewards are the logit whose softplus imitation's GAIL uses."""
+    from sb3_odirl.baselines import LogitRewardGAILTrainer
+    from tests.test_normalization import GAIL_TINY
+
+    models = {}
+    for policy_reward in ("softplus", "logit"):  # each built and trained before the next (one global RNG)
+        models[policy_reward] = GAIL("MlpPolicy", MAZE, maze_demos, seed=0, policy_reward=policy_reward, **GAIL_TINY)
+        models[policy_reward].learn(256)  # one round: the same initial discriminator, policy and actions
+    softplus, logit = (models[k].generator.rollout_buffer for k in ("softplus", "logit"))
+    np.testing.assert_array_equal(logit.actions, softplus.actions)
+    np.testing.assert_allclose(np.logaddexp(0.0, logit.rewards), softplus.rewards, rtol=1e-5, atol=1e-6)
+    assert (logit.rewards < 0).any() and (softplus.rewards > 0).all()  # the logit is not softplus'd again
+    models["logit"].save(tmp_path / "gail.zip")
+    loaded = GAIL.load(tmp_path / "gail.zip")
+    assert loaded.policy_reward == "logit" and isinstance(loaded.trainer, LogitRewardGAILTrainer)
+    obs = models["logit"].demonstrations[0].obs
+    acts = models["logit"].demonstrations[0].acts
+    np.testing.assert_allclose(loaded.reward(obs[:-1], acts, obs[1:]), models["logit"].reward(obs[:-1], acts, obs[1:]))
+    with pytest.raises(ValueError, match="softplus"):
+        GAIL("MlpPolicy", MAZE, maze_demos, policy_reward="f", **GAIL_TINY)
+
+
 def test_logit_policy_reward_refuses_what_it_cannot_do(maze_demos):
     from stable_baselines3 import SAC
     from stable_baselines3.common.vec_env import VecNormalize

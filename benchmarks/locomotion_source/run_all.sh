@@ -38,6 +38,17 @@ CAND=${3:-imitation_tuned}
 # Candidate "zoo_ppo_64_logstd-1_ent": zoo_ppo_64_logstd-1 with ent_coef 0.01 (DYNAIL's HalfCheetah PPO,
 # also on imitation): with 4e-4 the generator narrowed (own -log pi 2.5 -> 0.7 nats) and the expert's
 # actions grew improbable under it (-log pi 19 -> 162 nats over 1M), AIRL flat at 0.40-0.47 from 500k.
+# Candidate "zoo_ppo_64_logstd-1_demos200": zoo_ppo_64_logstd-1 with 200 demonstration episodes (the bundle's 25
+# topped up with the bundled expert's own, cached): with 25 (25k transitions) each expert sample is drawn
+# about 640 times over 1M steps and the discriminator separates both classes perfectly (accuracy 1.00, loss
+# 0.00 to 0.01); the paper's code learned from 1,000 episodes.
+# Candidate "zoo_ppo_64_logstd-1_logit": zoo_ppo_64_logstd-1 with the generator maximizing the discriminator's
+# logit log D - log(1 - D) (policy_reward=logit). GAIL: instead of imitation's softplus(logit), which saturates
+# to 0 on 3/4 of the generator's samples (see _disc4). AIRL: the AIRL paper's f - log pi (so no output
+# normalization) instead of imitation's f:
+# with f the discriminator's loss was 0.00 from 100k on and its logit separated the classes through -log pi
+# alone (expert's actions 19 -> 162 nats as the generator narrowed, the generator's own 2.5 -> 0.7), so f had
+# no gradient left; f - log pi is max-entropy RL on f (entropy weight 1), which keeps the generator broad.
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
@@ -78,7 +89,7 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent)
+  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent|HalfCheetah:zoo_ppo_64_logstd-1_demos200|HalfCheetah:zoo_ppo_64_logstd-1_logit)
     # _disc4 for GAIL: with 16 updates its discriminator saturates (logit -30..-13 on 3/4 of the
     # generator's samples at 400k) and softplus(logit) ~ 0; _ent: ent_coef 0.01 instead of rl-zoo's
     ent=0.000401762; [ "$CAND" = zoo_ppo_64_logstd-1_ent ] && ent=0.01
@@ -111,6 +122,15 @@ case "$PAIR:$CAND" in
          "env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
+  Ant:zoo_ppo_ant)   # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
+    # 64x64 tanh, lr 3e-4, 2048 samples per round, 10 epochs of 64, gamma 0.99, lambda 0.95) with its 2048
+    # samples from 8 envs x 256 steps, log_std_init -1 (its AntBulletEnv's) and a fixed horizon as zoo_ppo_64_fixed,
+    # whose HalfCheetah learning rate (2e-5) left PPO on the true reward standing still to 300k.
+    GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
+         clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
+         "env_kwargs={terminate_when_unhealthy: false}")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
   Ant:imitation_tuned)
     GEN=(n_envs=8 n_steps=1024 batch_size=16 n_epochs=10 learning_rate=3.2e-5 gamma=0.995 gae_lambda=0.8
          clip_range=0.3 "policy_kwargs={net_arch: [64, 64]}")
@@ -119,9 +139,13 @@ case "$PAIR:$CAND" in
   *) echo "unknown pair or candidate $PAIR $CAND" >&2; exit 2 ;;
 esac
 case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
+case "$CAND" in *_demos200) DISC+=(demonstration_episodes=200) ;; esac
 FEATURES=normalize_policy_features=true
 case "$CAND" in sac|sac_64) FEATURES=normalize_policy_features=false ;; esac  # as rl-zoo's SAC
 NORM=(normalize_reward_output=true "$FEATURES")
+# _logit: the generator maximizes the discriminator's logit log D - log(1 - D) (policy_reward=logit): AIRL's
+# f - log pi, whose -log pi cannot be output-normalized with f; GAIL's unsaturated logit, which can
+case "$CAND" in *_logit) DISC+=(policy_reward=logit) ;; esac
 STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
   tune)
@@ -129,8 +153,10 @@ case "${1:?tune or report}" in
     [ "$N" = 3000000 ] || out=${out}_$N
     for stage in $STAGES; do
       case $stage in
-        AIRL|GAIL) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
-                     --set "${GEN[@]}" "${DISC[@]}" "${NORM[@]}" ;;
+        AIRL|GAIL) norm=("${NORM[@]}")
+          [[ $stage = AIRL && $CAND = *_logit ]] && norm=(normalize_reward_output=false "$FEATURES")
+          compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
+            --set "${GEN[@]}" "${DISC[@]}" "${norm[@]}" ;;
         PPO) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" \
                --set "${GEN[@]}" "$FEATURES" ;;  # the generator alone (SAC for "sac") on the true reward
         *) echo "unknown stage $stage (AIRL, GAIL or PPO)" >&2; exit 2 ;;
