@@ -122,7 +122,7 @@ case "$PAIR:$CAND" in
          "env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  Ant:zoo_ppo_ant)   # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
+  Ant:zoo_ppo_ant|Ant:zoo_ppo_ant_logit)   # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
     # 64x64 tanh, lr 3e-4, 2048 samples per round, 10 epochs of 64, gamma 0.99, lambda 0.95) with its 2048
     # samples from 8 envs x 256 steps, log_std_init -1 (its AntBulletEnv's) and a fixed horizon as zoo_ppo_64_fixed,
     # whose HalfCheetah learning rate (2e-5) left PPO on the true reward standing still to 300k.
