@@ -89,7 +89,7 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent|HalfCheetah:zoo_ppo_64_logstd-1_demos200|HalfCheetah:zoo_ppo_64_logstd-1_logit)
+  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent|HalfCheetah:zoo_ppo_64_logstd-1_demos200|HalfCheetah:zoo_ppo_64_logstd-1_logit|HalfCheetah:zoo_ppo_64_logstd-1_demos200_logit)
     # _disc4 for GAIL: with 16 updates its discriminator saturates (logit -30..-13 on 3/4 of the
     # generator's samples at 400k) and softplus(logit) ~ 0; _ent: ent_coef 0.01 instead of rl-zoo's
     ent=0.000401762; [ "$CAND" = zoo_ppo_64_logstd-1_ent ] && ent=0.01
@@ -139,7 +139,7 @@ case "$PAIR:$CAND" in
   *) echo "unknown pair or candidate $PAIR $CAND" >&2; exit 2 ;;
 esac
 case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
-case "$CAND" in *_demos200) DISC+=(demonstration_episodes=200) ;; esac
+case "$CAND" in *_demos200|*_demos200_*) DISC+=(demonstration_episodes=200) ;; esac
 FEATURES=normalize_policy_features=true
 case "$CAND" in sac|sac_64) FEATURES=normalize_policy_features=false ;; esac  # as rl-zoo's SAC
 NORM=(normalize_reward_output=true "$FEATURES")
