@@ -49,6 +49,12 @@ REQUIRED_KEYS = ("n_timesteps", "policy")
 ENV_KWARGS_KEY = "env_kwargs"
 
 
+#: Our facades' option for the policy's observation normalization. SB3's PPO has no such argument, but the
+#: zoo's ``ppo`` (the oracle) shares the generator's entry, so :func:`resolved_config` gives it the same
+#: features extractor (imitation's ``NormalizeFeaturesExtractor``, a ``RunningNorm``) through ``policy_kwargs``.
+FEATURES_KEY = "normalize_policy_features"
+
+
 class ConfigError(ValueError):
     """A hyperparameter file entry rl_zoo3 would mis-run; the message names the key and the file."""
 
@@ -73,12 +79,28 @@ def check_entry(params: dict[str, Any], cls: type, path: pathlib.Path, env_id: s
     for key in REQUIRED_KEYS:
         if key not in params:
             raise ConfigError(f"{where}: missing required key {key!r}.")
-    known = constructor_params(cls) | ZOO_KEYS | {ENV_KWARGS_KEY}
+    known = constructor_params(cls) | ZOO_KEYS | {ENV_KWARGS_KEY, FEATURES_KEY}
     for key in params:
         if key not in known:
             close = difflib.get_close_matches(key, sorted(known), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ConfigError(f"{where}: unknown key {key!r} for {cls.__name__}.{hint}")
+
+
+def policy_kwargs_with_normalized_features(policy_kwargs: Any, path: pathlib.Path, env_id: str) -> str:
+    """An rl-zoo ``policy_kwargs`` expression with imitation's ``NormalizeFeaturesExtractor`` added.
+
+    The zoo evaluates the expression in ``rl_zoo3.exp_manager``'s namespace, where :func:`register`
+    puts the class (rl_zoo3 has no other way to name a class in a YAML file).
+    """
+    if policy_kwargs is not None and not isinstance(policy_kwargs, str):
+        raise ConfigError(f"{path}, entry {env_id!r}: policy_kwargs must be an rl-zoo expression string here.")
+    if policy_kwargs is not None and "features_extractor_class" in policy_kwargs:
+        raise ConfigError(
+            f"{path}, entry {env_id!r}: {FEATURES_KEY}: true sets the policy's features extractor, but "
+            "policy_kwargs already names one; use one or the other."
+        )
+    return f"dict(**{policy_kwargs or 'dict()'}, features_extractor_class=NormalizeFeaturesExtractor)"
 
 
 def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pathlib.Path:
@@ -97,6 +119,8 @@ def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pat
         check_entry(params, cls, path, env_id)
     if algo not in OUR_ALGOS:  # SB3's own algorithms take no env_kwargs; the zoo gets them from zoo_argv
         params.pop(ENV_KWARGS_KEY, None)
+        if params.pop(FEATURES_KEY, False):
+            params["policy_kwargs"] = policy_kwargs_with_normalized_features(params.get("policy_kwargs"), path, env_id)
     out = pathlib.Path(tempfile.mkdtemp(prefix="sb3_odirl_zoo_")) / f"{algo}.yml"
     out.write_text(yaml.safe_dump({env_id: params}, sort_keys=True))
     return out
@@ -133,10 +157,14 @@ def sample_dynail_params(trial: Any, n_actions: int, n_envs: int, additional_arg
 def register() -> None:
     """Make odirl, airl, gail and dynail zoo algorithms, with their Optuna samplers (idempotent)."""
     import rl_zoo3
+    import rl_zoo3.exp_manager
+    from imitation.policies.base import NormalizeFeaturesExtractor
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     for name, cls in OUR_ALGOS.items():
         rl_zoo3.ALGOS[name] = cls  # the one dict that train, exp_manager and enjoy import
+    # The name policy_kwargs_with_normalized_features writes: exp_manager evals policy_kwargs in its globals.
+    rl_zoo3.exp_manager.NormalizeFeaturesExtractor = NormalizeFeaturesExtractor  # type: ignore[attr-defined]
     HYPERPARAMS_SAMPLER["odirl"] = sample_odirl_params
     HYPERPARAMS_SAMPLER["airl"] = sample_adversarial_params
     HYPERPARAMS_SAMPLER["gail"] = sample_adversarial_params

@@ -32,9 +32,10 @@ def test_every_env_odirl_makes_gets_them_and_load_keeps_them(tmp_path):
 
 @pytest.mark.parametrize("env_kwargs", [FIXED, {}])
 def test_the_oracle_trains_with_the_settings_env_kwargs(tmp_path, env_kwargs):
-    # A random policy's Ant falls within a few hundred steps (174 on average); with the flag off
-    # every episode runs the full 1,000.
+    # A random policy's Ant (std 1, whatever the YAML's initial log-std) falls within a few hundred
+    # steps (174 on average); with the flag off every episode runs the full 1,000.
     overrides = {"env_kwargs": env_kwargs, "n_envs": 1, "n_steps": 1024, "batch_size": 256, "n_epochs": 1}
+    overrides["policy_kwargs"] = "dict(log_std_init=0.0)"
     train_and_evaluate("PPO (ground truth)", 0, 1024, 1, 1, str(tmp_path), overrides=overrides, env_id=ANT.source_id)
     lengths = [e["l"] for e in PPO.load(run_model_path(tmp_path, "PPO (ground truth)", 0)).ep_info_buffer]
     if env_kwargs:

@@ -108,10 +108,18 @@ def test_yaml_errors_name_the_key_and_the_file(tmp_path):
 
 
 def test_every_shipped_config_entry_is_valid():
-    for algo in ("odirl", "airl", "gail", "ppo"):
-        for env_id in ("OdirlPointMazeHardExploration-target-v0", "OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):
+    """Every method's entry resolves, and every method on an env id trains the same generator."""
+    from sb3_odirl.zoo_config import load_hyperparams
+
+    for env_id in ("OdirlPointMazeHardExploration-target-v0", "OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):
+        generator = load_hyperparams("generator", env_id, evaluate=False)
+        for algo in ("odirl", "airl", "gail", "ppo"):
             resolved = yaml.safe_load(resolved_config(algo, env_id).read_text())[env_id]
-            assert "inherit" not in resolved and resolved["gamma"] == 0.995
+            assert "inherit" not in resolved
+            for key in ("gamma", "n_steps", "learning_rate", "n_timesteps"):
+                assert resolved[key] == generator[key], (algo, env_id, key)
+    # the paper's code's gamma where no tuning replaced it (Ant's generator is rl-zoo's Ant PPO, gamma 0.99)
+    assert load_hyperparams("generator", "OdirlPointMazeHardExploration-target-v0", evaluate=False)["gamma"] == 0.995
 
 
 def test_argv_gets_the_resolved_conf_file():
@@ -187,3 +195,29 @@ def test_an_entrys_env_kwargs_reach_the_zoos_envs_and_ours(tmp_path):
         assert ("env_kwargs" in resolved) == (algo == "odirl")
         with pytest.raises(ConfigError, match=r"both in the .* entry .* and by --env-kwargs"):
             zoo_argv(["--algo", algo, "--env", ant, "--conf-file", str(conf), "--env-kwargs", "x:1"])
+
+
+def test_zoo_ppo_normalizes_its_features_as_the_generator_does(tmp_path):
+    """normalize_policy_features in the shared generator entry gives the zoo's PPO oracle the same RunningNorm."""
+    from imitation.policies.base import NormalizeFeaturesExtractor
+    from stable_baselines3 import PPO
+
+    entry = yaml.safe_load(resolved_config("ppo", MAZE).read_text())[MAZE]
+    conf = tmp_path / "ppo.yml"
+    conf.write_text(yaml.safe_dump({MAZE: {**entry, "normalize_policy_features": True}}))
+    logs = tmp_path / "logs"
+    zoo_train(
+        "ppo", "-n", "128", "--seed", "1", "--log-folder", str(logs), "--conf-file", str(conf), "-params", *TINY[:4]
+    )
+    model = PPO.load(logs / "ppo" / f"{MAZE}_1" / f"{MAZE}.zip")
+    extractor = model.policy.features_extractor
+    assert isinstance(extractor, NormalizeFeaturesExtractor)
+    assert extractor.normalize.count > 0  # its running statistics saw the rollouts
+    assert entry["policy_kwargs"] == "dict(net_arch=[64, 64])" and model.policy.net_arch == [64, 64]  # kept
+    conf.write_text(
+        yaml.safe_dump(
+            {MAZE: {**entry, "normalize_policy_features": True, "policy_kwargs": "dict(features_extractor_class=None)"}}
+        )
+    )
+    with pytest.raises(ConfigError, match="use one or the other"):
+        zoo_argv(["--algo", "ppo", "--env", MAZE, "--conf-file", str(conf)])

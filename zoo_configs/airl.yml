@@ -30,8 +30,17 @@ OdirlPointMazeHardExploration-source-v0:   # AIRL in the source ("AIRL on source
 OdirlHalfCheetah-target-v0:
   <<: *discriminator
 
-OdirlAnt-target-v0:
-  <<: *discriminator
+# Ant (issue #12, tuned on seed 100 in the source): 16 discriminator updates of 512 + 512 per round of
+# 2,048 generator samples (each seen 4 times, as in imitation's tuned recipes), the generator trained
+# on imitation's f output-normalized (RunningNorm). AIRL reached 0.86 of the expert at 600k; with the
+# logit f - log pi as the generator's reward (policy_reward: logit) the generator broadened until it
+# flailed.
+OdirlAnt-target-v0: &ant
+  inherit: generator
+  demo_batch_size: 512
+  n_disc_updates_per_round: 16
+  disc_learning_rate: !!float 3e-4
+  normalize_reward_output: true
 
 # AIRL in the SOURCE, on its own demonstrations (no dynamics shift): the paper's
 # "AIRL on source" baseline, and a check of the imitation pipeline where it should work.
@@ -39,4 +48,4 @@ OdirlHalfCheetah-source-v0:
   <<: *discriminator
 
 OdirlAnt-source-v0:
-  <<: *discriminator
+  <<: *ant

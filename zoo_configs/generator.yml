@@ -54,8 +54,29 @@ OdirlHalfCheetah-target-v0: &locomotion
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-OdirlAnt-target-v0:
-  <<: *locomotion
+# Ant (issue #12; tuned on seed 100 in the source, docs/results-locomotion.md): rl-zoo's own Ant-v3
+# PPO (its hyperparams/ppo.yml: SB3's PPO defaults with normalized observations), its 2,048 samples per
+# round from 8 envs x 256 steps, log_std_init -1 (rl-zoo's AntBulletEnv) and gamma 0.99 (rl-zoo's;
+# the paper's code has 0.995), trained with a fixed horizon (AIRL-style rewards are biased under
+# variable horizons; every evaluation runs the registered, terminating Ant). On the true source
+# reward it walks (0.76 of the expert at 1M); with the HalfCheetah entry's settings it never did.
+OdirlAnt-target-v0: &ant
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  n_envs: 8
+  n_steps: 256            # x 8 envs = 2048 target steps per round
+  batch_size: 64
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(log_std_init=-1)"
+  normalize_policy_features: true   # imitation's NormalizeFeaturesExtractor (RunningNorm)
+  env_kwargs: {terminate_when_unhealthy: false}
 
 # The same generator in the locomotion SOURCES, for AIRL trained where the demonstrations
 # were recorded (the paper's "AIRL on source", and the check that imitation works at all
@@ -64,4 +85,4 @@ OdirlHalfCheetah-source-v0:
   <<: *locomotion
 
 OdirlAnt-source-v0:
-  <<: *locomotion
+  <<: *ant
