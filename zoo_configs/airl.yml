@@ -27,8 +27,18 @@ OdirlPointMazeHardExploration-target-v0: &discriminator
 OdirlPointMazeHardExploration-source-v0:   # AIRL in the source ("AIRL on source")
   <<: *discriminator
 
-OdirlHalfCheetah-target-v0:
-  <<: *discriminator
+# HalfCheetah (issue #12, tuned on seed 100 in the source): 16 discriminator updates of 512 + 512 per
+# round of 512 generator samples, and the generator rewarded with the discriminator's logit
+# f - log pi (the AIRL paper's and ODIRL's own policy objective; so no output normalization, which
+# would scale f but not log pi): 0.46 of the expert at 1M (peak 0.50), against 0.40 with imitation's f,
+# under which the generator narrowed until the discriminator needed no f.
+OdirlHalfCheetah-target-v0: &cheetah
+  inherit: generator
+  demo_batch_size: 512
+  n_disc_updates_per_round: 16
+  disc_learning_rate: !!float 3e-4
+  policy_reward: logit
+  normalize_reward_output: false
 
 # Ant (issue #12, tuned on seed 100 in the source): 16 discriminator updates of 512 + 512 per round of
 # 2,048 generator samples (each seen 4 times, as in imitation's tuned recipes), the generator trained
@@ -45,7 +55,7 @@ OdirlAnt-target-v0: &ant
 # AIRL in the SOURCE, on its own demonstrations (no dynamics shift): the paper's
 # "AIRL on source" baseline, and a check of the imitation pipeline where it should work.
 OdirlHalfCheetah-source-v0:
-  <<: *discriminator
+  <<: *cheetah
 
 OdirlAnt-source-v0:
   <<: *ant

@@ -8,8 +8,12 @@ OdirlPointMaze-target-v1:
 OdirlPointMazeHardExploration-target-v0:
   inherit: airl
 
-OdirlHalfCheetah-target-v0:
+# HalfCheetah: imitation's GAIL (softplus of the logit) with AIRL's generator and discriminator settings
+# and an output-normalized reward; GAIL(policy_reward="logit") is the candidate against its collapse.
+OdirlHalfCheetah-target-v0: &cheetah
   inherit: airl
+  policy_reward: softplus
+  normalize_reward_output: true
 
 OdirlAnt-target-v0:
   inherit: airl
@@ -17,7 +21,7 @@ OdirlAnt-target-v0:
 # In the locomotion SOURCES, on their own demonstrations (no dynamics shift): GAIL beside
 # AIRL where imitation should work (issue #12).
 OdirlHalfCheetah-source-v0:
-  inherit: airl
+  <<: *cheetah
 
 OdirlAnt-source-v0:
   inherit: airl

@@ -41,18 +41,28 @@ OdirlPointMazeHardExploration-target-v0: &maze
 OdirlPointMazeHardExploration-source-v0:
   <<: *maze
 
+# HalfCheetah (issue #12; tuned on seed 100 in the source, docs/results-locomotion.md): rl-zoo's tuned
+# HalfCheetah-v3 PPO (its hyperparams/ppo.yml: 20 epochs of 64, lr 2.06e-5, gamma 0.98, lambda 0.92,
+# clip 0.1) with its 512 samples per round from 8 envs x 64 steps, 64x64 ReLU nets (the update's cost
+# here) and log_std_init -1 instead of its -2 (at -2 the generator finds the expert's actions so
+# improbable that AIRL's logit separates the classes through -log pi alone); normalized features.
+# gamma 0.98 is rl-zoo's (the paper's code has 0.995).
 OdirlHalfCheetah-target-v0: &locomotion
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   n_envs: 8
-  n_steps: 256
-  batch_size: 256
-  n_epochs: 5
-  learning_rate: !!float 3e-4
-  gamma: 0.995            # the paper's code
-  gae_lambda: 0.95
-  ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=[256, 256])"
+  n_steps: 64             # x 8 envs = 512 target steps per round
+  batch_size: 64
+  n_epochs: 20
+  learning_rate: !!float 2.0633e-5
+  gamma: 0.98
+  gae_lambda: 0.92
+  clip_range: 0.1
+  ent_coef: 0.000401762
+  vf_coef: 0.58096
+  max_grad_norm: 0.8
+  policy_kwargs: "dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  normalize_policy_features: true   # imitation's NormalizeFeaturesExtractor (RunningNorm)
 
 # Ant (issue #12; tuned on seed 100 in the source, docs/results-locomotion.md): rl-zoo's own Ant-v3
 # PPO (its hyperparams/ppo.yml: SB3's PPO defaults with normalized observations), its 2,048 samples per
