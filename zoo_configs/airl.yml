@@ -42,7 +42,7 @@ OdirlHalfCheetah-target-v0: &cheetah
 
 # Ant (issue #12, tuned on seed 100 in the source): 16 discriminator updates of 512 + 512 per round of
 # 2,048 generator samples (each seen 4 times, as in imitation's tuned recipes), the generator trained
-# on imitation's f output-normalized (RunningNorm). AIRL reached 0.86 of the expert at 600k; with the
+# on imitation's f output-normalized (RunningNorm). AIRL reached 0.91 of the expert at 1M; with the
 # logit f - log pi as the generator's reward (policy_reward: logit) the generator broadened until it
 # flailed.
 OdirlAnt-target-v0: &ant

@@ -69,7 +69,7 @@ OdirlHalfCheetah-target-v0: &locomotion
 # round from 8 envs x 256 steps, log_std_init -1 (rl-zoo's AntBulletEnv) and gamma 0.99 (rl-zoo's;
 # the paper's code has 0.995), trained with a fixed horizon (AIRL-style rewards are biased under
 # variable horizons; every evaluation runs the registered, terminating Ant). On the true source
-# reward it walks (0.76 of the expert at 1M); with the HalfCheetah entry's settings it never did.
+# reward it walks (0.76 of the expert at 1M); with HalfCheetah's generator (lr 2e-5) it stood still to 300k.
 OdirlAnt-target-v0: &ant
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
