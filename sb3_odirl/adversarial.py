@@ -39,6 +39,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.utils import get_latest_run_id, set_random_seed
@@ -46,6 +47,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from tqdm.auto import tqdm
 
 import odirl_envs
+from sb3_odirl.callbacks import ReturnNormalizingCallback
 from sb3_odirl.expert_batches import fetch_expert_batches_in_bulk
 from sb3_odirl.step_reward import StepReward
 from sb3_odirl.validation import (
@@ -188,6 +190,12 @@ class AdversarialAlgorithm:
     :param normalize_policy_features: the generator's policy normalizes its observations with a
         ``RunningNorm`` (imitation's ``NormalizeFeaturesExtractor``, as its recipes); the
         discriminator and ODIRL's classifiers still see raw observations.
+    :param normalize_policy_reward: the generator's reward (``f``, or whatever the subclass's
+        ``policy_reward`` names, e.g. ``f - log pi``) is divided by the running std of its
+        discounted return and clipped to +-10, as SB3's ``VecNormalize(norm_reward=True)``
+        does and rl-zoo's tuned PPO settings assume (:class:`~sb3_odirl.callbacks.ReturnNormalizingCallback`).
+        On-policy generators only; generator side only (the discriminator, ``reward`` and DD
+        are untouched). Not with a VecNormalize that normalizes rewards already.
     :param allow_variable_horizon: let episodes differ in length (default: the pair's
         ``not fixed_horizon``; False for unregistered envs, as imitation).
     :param bc_pretrain_samples: before the first round, clone the demonstrations into the
@@ -236,6 +244,7 @@ class AdversarialAlgorithm:
         normalize_reward_input: bool = True,
         normalize_reward_output: bool = False,
         normalize_policy_features: bool = False,
+        normalize_policy_reward: bool = False,
         allow_variable_horizon: bool | None = None,
         bc_pretrain_samples: int = 0,
         bc_kwargs: dict[str, Any] | None = None,
@@ -279,7 +288,12 @@ class AdversarialAlgorithm:
             seed=seed,
             verbose=verbose,
         )
-        for name in ("normalize_reward_input", "normalize_reward_output", "normalize_policy_features"):
+        for name in (
+            "normalize_reward_input",
+            "normalize_reward_output",
+            "normalize_policy_features",
+            "normalize_policy_reward",
+        ):
             if not isinstance(locals()[name], bool):
                 raise TypeError(f"{name} must be True or False, got {locals()[name]!r}.")
         if env_kwargs is not None and not isinstance(env_kwargs, dict):
@@ -358,6 +372,7 @@ class AdversarialAlgorithm:
         self.trainer.venv_wrapped.reward_fn = StepReward(self.generator_reward_norm or self.trainer.reward_train)
         if isinstance(self.generator, OffPolicyAlgorithm):
             self._relabel_replayed_rewards()
+        self.policy_return_norm = self._return_normalizer() if normalize_policy_reward else None
         #: The balance of the game after the last round: the discriminator's loss and its accuracy on
         #: each class (means over the round's updates, as imitation computed them), and on the round's
         #: last batch the means of the two terms of AIRL's logit ``f - log pi`` on each class:
@@ -370,6 +385,20 @@ class AdversarialAlgorithm:
         self._record_disc_batches()
         self.bc_pretrain_samples, self.bc_kwargs = int(bc_pretrain_samples), dict(bc_kwargs or {})
         self.bc_pretrained = False  # done at the first learn(), so a loaded model is not cloned again
+
+    def _return_normalizer(self) -> ReturnNormalizingCallback:
+        """The callback of ``normalize_policy_reward`` (run after the subclass's reward callbacks, in ``learn``)."""
+        if not isinstance(self.generator, OnPolicyAlgorithm):
+            raise ValueError(
+                f"normalize_policy_reward=True scales the rewards of an on-policy generator's rollouts; "
+                f"{type(self.generator).__name__} replays relabelled rewards. Use normalize_reward_output with it."
+            )
+        if self.vec_normalize is not None and self.vec_normalize.norm_reward:
+            raise ValueError(
+                "normalize_policy_reward=True with VecNormalize(norm_reward=True) would scale the rewards twice; "
+                "use one of them (VecNormalize(norm_reward=False); in the zoo, normalize: \"{'norm_reward': False}\")."
+            )
+        return ReturnNormalizingCallback(self.generator.gamma)
 
     def _relabel_replayed_rewards(self) -> None:
         """Give an off-policy generator a replay buffer whose samples carry the current learned reward.
@@ -550,7 +579,10 @@ class AdversarialAlgorithm:
         if user is not None:
             user.init_callback(self)  # type: ignore[arg-type]  # the facade has what callbacks use
             user.on_training_start(locals(), globals())
-            trainer.gen_callback = CallbackList([c for c in (base_callback, _Forward(user)) if c is not None])
+        # After the subclass's reward callbacks (the logit's -log pi), before the user's (they see what PPO stores).
+        added = [c for c in (self.policy_return_norm, None if user is None else _Forward(user)) if c is not None]
+        if added:
+            trainer.gen_callback = CallbackList([c for c in (base_callback, *added) if c is not None])
         bar = tqdm(total=n_rounds * per_round, desc=self.algo_name, unit="step", disable=not progress_bar)
         try:
             # The loop of imitation's AdversarialTrainer.train, without its unconditional
@@ -739,6 +771,7 @@ class AdversarialAlgorithm:
             "reward_output_norm": None
             if self.generator_reward_norm is None
             else self.generator_reward_norm.normalize_output_layer.state_dict(),
+            "policy_return_norm": None if self.policy_return_norm is None else self.policy_return_norm.state_dict(),
         }
 
     def _load_state(self, state: dict[str, Any]) -> None:
@@ -750,6 +783,8 @@ class AdversarialAlgorithm:
         self.bc_pretrained = state.get("bc_pretrained", False)
         if self.generator_reward_norm is not None and state.get("reward_output_norm") is not None:
             self.generator_reward_norm.normalize_output_layer.load_state_dict(state["reward_output_norm"])
+        if self.policy_return_norm is not None and state.get("policy_return_norm") is not None:
+            self.policy_return_norm.load_state_dict(state["policy_return_norm"])
 
     def save(self, path: str | os.PathLike) -> None:
         """Save generator, reward net, subclass state (e.g. classifiers) and hyperparameters to a zip."""

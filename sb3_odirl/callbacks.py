@@ -12,6 +12,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_odirl.dynamics import DynamicsDifference
@@ -204,3 +205,47 @@ class PolicyLogitRewardCallback(BaseCallback):
         rewards = self.locals["rewards"]
         rewards -= self.locals["log_probs"].cpu().numpy().reshape(rewards.shape)
         return True
+
+
+class ReturnNormalizingCallback(BaseCallback):
+    r"""Divide the generator's reward, in place, by the running std of its discounted return (clipped).
+
+    The reward normalization of SB3's ``VecNormalize(norm_reward=True)``, which rl-zoo's tuned
+    HalfCheetah and Ant PPO settings are trained with (``normalize: true``): per env the
+    discounted return ``R <- gamma R + r`` feeds a ``RunningMeanStd`` and each reward becomes
+    ``clip(r / sqrt(var(R) + 1e-8), -clip, clip)``; ``R`` restarts at every episode end.
+    Without it a learned reward of -10 per step makes PPO's value loss about 500 times the
+    policy loss in gradient norm, so the gradient clip (``max_grad_norm``) leaves the policy a
+    step near Adam's epsilon (issue #12).
+
+    Hand-written rather than a VecNormalize because it must see the reward the generator
+    maximizes: with ``policy_reward="logit"`` the ``-log pi`` term is added after the env step
+    (:class:`PolicyLogitRewardCallback`, which must run first), where no VecEnv wrapper sees it.
+
+    :param gamma: the generator's discount factor (VecNormalize's ``gamma``).
+    :param clip: bound of the scaled reward (VecNormalize's ``clip_reward``).
+    """
+
+    def __init__(self, gamma: float, clip: float = 10.0) -> None:
+        super().__init__()
+        self.gamma, self.clip, self.epsilon = float(gamma), float(clip), 1e-8
+        self.ret_rms = RunningMeanStd(shape=())
+        self.returns: np.ndarray | None = None
+
+    def _on_step(self) -> bool:
+        rewards, dones = self.locals["rewards"], np.asarray(self.locals["dones"], dtype=bool)
+        if self.returns is None or self.returns.shape != rewards.shape:
+            self.returns = np.zeros(rewards.shape)
+        self.returns = self.returns * self.gamma + rewards
+        self.ret_rms.update(self.returns)
+        rewards[...] = np.clip(rewards / np.sqrt(self.ret_rms.var + self.epsilon), -self.clip, self.clip)
+        self.returns[dones] = 0.0
+        return True
+
+    def state_dict(self) -> dict[str, float]:
+        """The running statistics of the discounted return (episodes restart after a load)."""
+        return {"mean": float(self.ret_rms.mean), "var": float(self.ret_rms.var), "count": float(self.ret_rms.count)}
+
+    def load_state_dict(self, state: dict[str, float]) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        self.ret_rms.mean, self.ret_rms.var, self.ret_rms.count = state["mean"], state["var"], state["count"]

@@ -189,3 +189,23 @@ def test_ppo_and_bc_checkpoints_restore_their_training_state(tmp_path):
     np.testing.assert_array_equal(
         restored.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
     )
+
+
+def test_a_ppo_checkpoint_restores_its_reward_normalization(tmp_path):
+    # The PPO oracle with normalize_policy_reward trains in SB3's VecNormalize, whose statistics
+    # SB3's save leaves out: the checkpoint keeps them, so a resumed run scales as before.
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_odirl.benchmark.methods import normalized_returns
+
+    def ppo():
+        env = normalized_returns(make_vec_env(PAPER_MAZE, n_envs=2, seed=0), {"normalize_policy_reward": True})
+        return PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0)
+
+    model = ppo().learn(128)
+    ckpt = RunCheckpoint(tmp_path / "ppo", {})
+    ckpt.save(model, {"history": [], "points_done": 1, "resumed": []})
+    restored = ckpt.restore(ppo(), ckpt.load())
+    saved, back = model.get_vec_normalize_env().ret_rms, restored.get_vec_normalize_env().ret_rms
+    assert saved.count > 100 and (back.mean, back.var, back.count) == (saved.mean, saved.var, saved.count)
+    assert not restored.get_vec_normalize_env().norm_obs  # observations stay raw

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch as th
 from imitation.policies.base import NormalizeFeaturesExtractor
+from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_odirl import AIRL, BC, GAIL, ODIRL
 from sb3_odirl.benchmark.diagnostics import expert_transitions
@@ -70,7 +71,7 @@ def test_generator_side_options_leave_the_discriminator_and_dd_alone(maze_demos)
 
 
 def test_save_load_keeps_the_normalizers_state(maze_demos, tmp_path):
-    kwargs = dict(normalize_reward_output=True, normalize_policy_features=True, **TINY)
+    kwargs = dict(normalize_reward_output=True, normalize_policy_features=True, normalize_policy_reward=True, **TINY)
     model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, **kwargs).learn(512)
     out_norm = model.generator_reward_norm.normalize_output_layer
     features = model.generator.policy.features_extractor
@@ -82,8 +83,61 @@ def test_save_load_keeps_the_normalizers_state(maze_demos, tmp_path):
                  (features.normalize, loaded.generator.policy.features_extractor.normalize)):  # fmt: skip
         for name in ("running_mean", "running_var", "count"):
             assert th.equal(getattr(a, name), getattr(b, name)), name
+    returns, loaded_returns = model.policy_return_norm.ret_rms, loaded.policy_return_norm.ret_rms
+    assert returns.count > 512 and (loaded_returns.mean, loaded_returns.var, loaded_returns.count) == (
+        returns.mean, returns.var, returns.count)  # fmt: skip
     obs = maze_demos[0].obs[:5].astype(np.float32)
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_return_normalization_scales_rewards_exactly_as_vec_normalize(maze_demos):
+    # SB3's VecNormalize(norm_reward=True) on real env steps over episode ends (300 steps), and the
+    # callback on the same raw rewards and ends: the same rewards out.
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_odirl.callbacks import ReturnNormalizingCallback
+
+    venv = VecNormalize(make_vec_env(MAZE, n_envs=2, seed=0), norm_obs=False, norm_reward=True, gamma=0.9)
+    venv.reset()
+    callback = ReturnNormalizingCallback(gamma=0.9)
+    rng, ends = np.random.default_rng(0), 0
+    for _ in range(700):
+        _, scaled, dones, _ = venv.step(rng.uniform(-1, 1, size=(2, 2)).astype(np.float32))
+        rewards = venv.get_original_reward().astype(np.float32)
+        callback.locals = {"rewards": rewards, "dones": dones}
+        callback._on_step()
+        np.testing.assert_allclose(rewards, scaled, rtol=1e-5)
+        ends += int(dones.sum())
+    assert ends == 4  # two episode ends (300 steps) per env: the returns restart as VecNormalize's
+
+
+def test_return_normalization_scales_the_whole_logit_the_generator_maximizes(maze_demos):
+    # With policy_reward="logit", PPO must store (f - log pi) / sqrt(var(R)): -log pi scaled with f.
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_odirl.callbacks import next_observations
+
+    model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, policy_reward="logit", normalize_policy_reward=True, **TINY)
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    class Record(BaseCallback):  # runs after the facade's reward callbacks, as a user's would
+        def _on_step(self) -> bool:
+            loc = self.locals
+            next_obs = next_observations(loc["new_obs"], loc["dones"], loc["infos"])
+            f = self.model.trainer.reward_train.predict_processed(
+                loc["obs_tensor"].numpy(), loc["clipped_actions"], next_obs, loc["dones"]
+            )
+            logit = f - loc["log_probs"].numpy()
+            scale = np.sqrt(self.model.policy_return_norm.ret_rms.var + 1e-8)
+            seen.append((loc["rewards"].copy(), np.clip(logit / scale, -10, 10), logit))
+            return True
+
+    model.learn(512, callback=Record())
+    stored, expected, unscaled = (np.concatenate(a) for a in zip(*seen, strict=True))
+    assert len(stored) == 512
+    np.testing.assert_allclose(stored, expected, rtol=1e-4, atol=1e-5)
+    assert model.policy_return_norm.ret_rms.count == pytest.approx(512, abs=1e-3)  # one update per step
+    assert not np.allclose(stored, unscaled, rtol=0.1)  # a scale that matters
 
 
 def test_reward_input_normalization_can_be_turned_off(maze_demos):
@@ -101,6 +155,13 @@ def test_normalization_options_refuse_what_they_cannot_do(maze_demos):
 
         AIRL("MlpPolicy", MAZE, maze_demos, normalize_policy_features=True,
              **{**TINY, "policy_kwargs": {"features_extractor_class": FlattenExtractor}})  # fmt: skip
+    with pytest.raises(ValueError, match="SAC replays relabelled rewards"):
+        AIRL("MlpPolicy", MAZE, maze_demos, normalize_policy_reward=True, generator_class="SAC",
+             gen_train_timesteps=256, gen_replay_buffer_capacity=256, demo_batch_size=128)  # fmt: skip
+    with pytest.raises(ValueError, match="would scale the rewards twice"):
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        AIRL("MlpPolicy", VecNormalize(make_vec_env(MAZE, n_envs=1)), maze_demos, normalize_policy_reward=True, **TINY)
     with pytest.raises(TypeError, match="normalize_reward_output must be True or False"):
         AIRL("MlpPolicy", MAZE, maze_demos, normalize_reward_output="yes", **TINY)
     bc = BC("MlpPolicy", MAZE, maze_demos, batch_size=64, normalize_policy_features=True)

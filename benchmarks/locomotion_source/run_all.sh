@@ -49,6 +49,11 @@ CAND=${3:-imitation_tuned}
 # with f the discriminator's loss was 0.00 from 100k on and its logit separated the classes through -log pi
 # alone (expert's actions 19 -> 162 nats as the generator narrowed, the generator's own 2.5 -> 0.7), so f had
 # no gradient left; f - log pi is max-entropy RL on f (entropy weight 1), which keeps the generator broad.
+# Candidate "zoo_ppo_64_logstd-1_logit_retnorm": zoo_ppo_64_logstd-1_logit with the generator's reward divided by the
+# running std of its discounted return (normalize_policy_reward; PPO on the true reward: SB3's VecNormalize of the
+# reward), the half of rl-zoo's `normalize: true` the candidates above dropped: at the end of the _logit run the
+# generator's rewards were -8 per step (returns -410), so PPO's value loss had 570x the policy loss's gradient norm
+# and the clip to max_grad_norm 0.8 left the policy's per-parameter gradients at Adam's eps (55% below 1e-5).
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
@@ -89,7 +94,7 @@ case "$PAIR:$CAND" in
          "policy_kwargs=dict(log_std_init=-2, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent|HalfCheetah:zoo_ppo_64_logstd-1_demos200|HalfCheetah:zoo_ppo_64_logstd-1_logit|HalfCheetah:zoo_ppo_64_logstd-1_demos200_logit)
+  HalfCheetah:zoo_ppo_64_logstd-1|HalfCheetah:zoo_ppo_64_logstd-1_disc4|HalfCheetah:zoo_ppo_64_logstd-1_ent|HalfCheetah:zoo_ppo_64_logstd-1_demos200|HalfCheetah:zoo_ppo_64_logstd-1_logit|HalfCheetah:zoo_ppo_64_logstd-1_demos200_logit|HalfCheetah:zoo_ppo_64_logstd-1_logit_retnorm)
     # _disc4 for GAIL: with 16 updates its discriminator saturates (logit -30..-13 on 3/4 of the
     # generator's samples at 400k) and softplus(logit) ~ 0; _ent: ent_coef 0.01 instead of rl-zoo's
     ent=0.000401762; [ "$CAND" = zoo_ppo_64_logstd-1_ent ] && ent=0.01
@@ -139,13 +144,14 @@ case "$PAIR:$CAND" in
   *) echo "unknown pair or candidate $PAIR $CAND" >&2; exit 2 ;;
 esac
 case "$CAND" in *_disc4) DISC=(demo_batch_size=512 n_disc_updates_per_round=4) ;; esac
+case "$CAND" in *_retnorm) GEN+=(normalize_policy_reward=true) ;; esac
 case "$CAND" in *_demos200|*_demos200_*) DISC+=(demonstration_episodes=200) ;; esac
 FEATURES=normalize_policy_features=true
 case "$CAND" in sac|sac_64) FEATURES=normalize_policy_features=false ;; esac  # as rl-zoo's SAC
 NORM=(normalize_reward_output=true "$FEATURES")
 # _logit: the generator maximizes the discriminator's logit log D - log(1 - D) (policy_reward=logit): AIRL's
 # f - log pi, whose -log pi cannot be output-normalized with f; GAIL's unsaturated logit, which can
-case "$CAND" in *_logit) DISC+=(policy_reward=logit) ;; esac
+case "$CAND" in *_logit|*_logit_*) DISC+=(policy_reward=logit) ;; esac
 STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
   tune)
@@ -154,7 +160,7 @@ case "${1:?tune or report}" in
     for stage in $STAGES; do
       case $stage in
         AIRL|GAIL) norm=("${NORM[@]}")
-          [[ $stage = AIRL && $CAND = *_logit ]] && norm=(normalize_reward_output=false "$FEATURES")
+          [[ $stage = AIRL && ( $CAND = *_logit || $CAND = *_logit_* ) ]] && norm=(normalize_reward_output=false "$FEATURES")
           compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
             --set "${GEN[@]}" "${DISC[@]}" "${norm[@]}" ;;
         PPO) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" \

@@ -3,7 +3,8 @@
 A run (one method, one seed) trains in stretches between evaluation points. After each
 evaluation, :meth:`RunCheckpoint.save` writes everything that continuing needs to the
 run's folder: the model (``save``), what ``save`` leaves out (the replay buffers of the
-adversarial methods, including ODIRL's ``B_source`` and ``B_target``; BC's optimizer),
+adversarial methods, including ODIRL's ``B_source`` and ``B_target``; BC's optimizer; a plain
+SB3 algorithm's VecNormalize statistics),
 the global RNG states, and last ``progress.json`` with the evaluations so far. The model
 files carry the evaluation point in their name and ``progress.json`` names the ones it
 belongs to, so a kill at any moment leaves a consistent checkpoint: the previous one
@@ -26,12 +27,13 @@ from typing import Any
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 
 from sb3_odirl.adversarial import AdversarialAlgorithm
 from sb3_odirl.baselines import BC
 
 #: Files of one checkpoint besides ``progress.json``, by what the algorithm needs.
-_MODEL, _BUFFERS, _BC_STATE, _RNG = "model", "buffers", "bc_state", "rng"
+_MODEL, _BUFFERS, _BC_STATE, _RNG, _VEC_NORM = "model", "buffers", "bc_state", "rng", "vec_normalize"
 
 
 class CheckpointMismatchError(ValueError):
@@ -85,6 +87,11 @@ class RunCheckpoint:
         if isinstance(model, BC):
             files[_BC_STATE] = f"{_BC_STATE}_{tag}.pt"
             model.save_training_state(self.folder / files[_BC_STATE])
+        norm = None if isinstance(model, (AdversarialAlgorithm, BC)) else model.get_vec_normalize_env()
+        if norm is not None:  # an SB3 algorithm's VecNormalize: its statistics (SB3's save leaves them out)
+            files[_VEC_NORM] = f"{_VEC_NORM}_{tag}.pkl"
+            stats = {"ret_rms": norm.ret_rms, **({"obs_rms": norm.obs_rms} if norm.norm_obs else {})}
+            save_to_pkl(self.folder / files[_VEC_NORM], stats)
         # The global generators PPO's action sampling and SB3's buffers draw from.
         rng = {"torch": th.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}  # noqa: NPY002
         th.save(rng, self.folder / files[_RNG])
@@ -110,6 +117,11 @@ class RunCheckpoint:
             model.load_replay_buffer(self.folder / files[_BUFFERS])
         else:  # an SB3 algorithm
             model = type(model).load(path, env=model.get_env(), device=model.device)
+            if _VEC_NORM in files:
+                stats = load_from_pkl(self.folder / files[_VEC_NORM])
+                norm = model.get_vec_normalize_env()
+                for name, value in stats.items():
+                    setattr(norm, name, value)
         rng = th.load(self.folder / files[_RNG], weights_only=False)
         th.set_rng_state(rng["torch"])
         np.random.set_state(rng["numpy"])  # noqa: NPY002

@@ -76,6 +76,20 @@ def plain_generator(policy: str, env: Any, seed: int, kwargs: dict[str, Any]) ->
     return model, int(default_round_steps(model) if round_steps is None else round_steps)
 
 
+def normalized_returns(env: Any, kwargs: dict[str, Any]) -> Any:
+    """``env``, in SB3's reward-only ``VecNormalize`` if ``kwargs`` (popped) has ``normalize_policy_reward``.
+
+    The facades' option for the plain-PPO generators: the same scaling by the running std of the
+    discounted return (:class:`~sb3_odirl.callbacks.ReturnNormalizingCallback`), done by SB3's own
+    wrapper where the reward is the env's; observations stay raw.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if not kwargs.pop("normalize_policy_reward", False):
+        return env
+    return VecNormalize(env, norm_obs=False, norm_reward=True, gamma=kwargs.get("gamma") or 0.99)
+
+
 def train_and_evaluate(
     label: str,
     seed: int,
@@ -131,9 +145,11 @@ def train_and_evaluate(
     if algo in ("ppo", "retrain", "airl_on_source") and kwargs.pop("normalize_policy_features", False):
         # The facades' option, for the plain-PPO generators too (one --set for every method of a candidate).
         kwargs["policy_kwargs"] = with_normalized_features(kwargs.get("policy_kwargs"))
+    if algo == "airl_on_source" and kwargs.get("normalize_policy_reward"):
+        raise ValueError("normalize_policy_reward is not supported by AIRL on source's target PPO yet.")
     if algo == "ppo":
         env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed, env_kwargs=kwargs.pop("env_kwargs", None))
-        model, per_round = plain_generator(policy, env, seed, kwargs)
+        model, per_round = plain_generator(policy, normalized_returns(env, kwargs), seed, kwargs)
     elif algo == "bc":
         model = BC(policy, env_id, seed=seed, **kwargs)
         per_round = model.batch_size
@@ -142,7 +158,7 @@ def train_and_evaluate(
         learned = load_run_model(out_dir, reward_of, seed, label)
         n_envs, env_kwargs = kwargs.pop("n_envs", 1), kwargs.pop("env_kwargs", None)  # None: the learned model's
         env = learned_reward_env(learned, env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
-        model, per_round = plain_generator(policy, env, seed, kwargs)
+        model, per_round = plain_generator(policy, normalized_returns(env, kwargs), seed, kwargs)
     elif algo == "airl_on_source":  # the target generator is the PPO oracle's; the source AIRL is airl.yml's
         pair = odirl_envs.pair_of(env_id)
         multiplier = kwargs.pop("update_multiplier", 1)
