@@ -53,6 +53,10 @@ ENV_KWARGS_KEY = "env_kwargs"
 #: zoo's ``ppo`` (the oracle) shares the generator's entry, so :func:`resolved_config` gives it the same
 #: features extractor (imitation's ``NormalizeFeaturesExtractor``, a ``RunningNorm``) through ``policy_kwargs``.
 FEATURES_KEY = "normalize_policy_features"
+#: Our facades' option for the generator's reward scaling by its return's std: for the zoo's ``ppo``,
+#: :func:`resolved_config` turns it into rl-zoo's own ``normalize`` of the reward only (SB3's VecNormalize,
+#: with the entry's gamma), which scales the true reward the same way.
+RETURN_NORM_KEY = "normalize_policy_reward"
 
 
 class ConfigError(ValueError):
@@ -79,7 +83,7 @@ def check_entry(params: dict[str, Any], cls: type, path: pathlib.Path, env_id: s
     for key in REQUIRED_KEYS:
         if key not in params:
             raise ConfigError(f"{where}: missing required key {key!r}.")
-    known = constructor_params(cls) | ZOO_KEYS | {ENV_KWARGS_KEY, FEATURES_KEY}
+    known = constructor_params(cls) | ZOO_KEYS | {ENV_KWARGS_KEY, FEATURES_KEY, RETURN_NORM_KEY}
     for key in params:
         if key not in known:
             close = difflib.get_close_matches(key, sorted(known), n=1)
@@ -121,6 +125,13 @@ def resolved_config(algo: str, env_id: str, conf_file: str | None = None) -> pat
         params.pop(ENV_KWARGS_KEY, None)
         if params.pop(FEATURES_KEY, False):
             params["policy_kwargs"] = policy_kwargs_with_normalized_features(params.get("policy_kwargs"), path, env_id)
+        if params.pop(RETURN_NORM_KEY, False):
+            if params.get("normalize"):
+                raise ConfigError(
+                    f"{path}, entry {env_id!r}: {RETURN_NORM_KEY}: true is rl-zoo's normalize of the reward only, but "
+                    "the entry has normalize too; use one or the other."
+                )
+            params["normalize"] = "{'norm_obs': False, 'norm_reward': True}"
     out = pathlib.Path(tempfile.mkdtemp(prefix="sb3_odirl_zoo_")) / f"{algo}.yml"
     out.write_text(yaml.safe_dump({env_id: params}, sort_keys=True))
     return out

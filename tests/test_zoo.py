@@ -221,3 +221,23 @@ def test_zoo_ppo_normalizes_its_features_as_the_generator_does(tmp_path):
     )
     with pytest.raises(ConfigError, match="use one or the other"):
         zoo_argv(["--algo", "ppo", "--env", MAZE, "--conf-file", str(conf)])
+
+
+def test_zoo_ppo_scales_its_reward_as_the_generator_does(tmp_path):
+    """normalize_policy_reward in the shared generator entry: the zoo's PPO trains in rl-zoo's reward-only VecNormalize."""
+    import pickle
+
+    entry = yaml.safe_load(resolved_config("ppo", MAZE).read_text())[MAZE]
+    conf = tmp_path / "ppo.yml"
+    conf.write_text(yaml.safe_dump({MAZE: {**entry, "normalize_policy_reward": True}}))
+    logs = tmp_path / "logs"
+    zoo_train(
+        "ppo", "-n", "128", "--seed", "1", "--log-folder", str(logs), "--conf-file", str(conf), "-params", *TINY[:4]
+    )
+    with open(logs / "ppo" / f"{MAZE}_1" / MAZE / "vecnormalize.pkl", "rb") as f:
+        norm = pickle.load(f)  # rl-zoo saves the statistics beside the model
+    assert norm.norm_reward and not norm.norm_obs and norm.ret_rms.count > 100
+    assert norm.gamma == entry["gamma"]  # the discount of the returns it scales by: the generator's
+    conf.write_text(yaml.safe_dump({MAZE: {**entry, "normalize_policy_reward": True, "normalize": True}}))
+    with pytest.raises(ConfigError, match="use one or the other"):
+        zoo_argv(["--algo", "ppo", "--env", MAZE, "--conf-file", str(conf)])
