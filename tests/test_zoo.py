@@ -224,7 +224,7 @@ def test_zoo_ppo_normalizes_its_features_as_the_generator_does(tmp_path):
 
 
 def test_zoo_ppo_scales_its_reward_as_the_generator_does(tmp_path):
-    """normalize_policy_reward in the shared generator entry: the zoo's PPO trains in rl-zoo's reward-only VecNormalize."""
+    """normalize_policy_reward in the shared generator entry: the zoo's PPO trains in a reward-only VecNormalize."""
     import pickle
 
     entry = yaml.safe_load(resolved_config("ppo", MAZE).read_text())[MAZE]
