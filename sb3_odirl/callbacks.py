@@ -13,7 +13,7 @@ from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_odirl.dynamics import DynamicsDifference
 
@@ -205,6 +205,16 @@ class PolicyLogitRewardCallback(BaseCallback):
         rewards = self.locals["rewards"]
         rewards -= self.locals["log_probs"].cpu().numpy().reshape(rewards.shape)
         return True
+
+
+def with_return_normalized_rewards(env: VecEnv, gamma: float) -> VecNormalize:
+    """``env`` in SB3's reward-only ``VecNormalize``: a plain PPO's ``normalize_policy_reward``.
+
+    Where the reward a PPO maximizes is the env's own (the true reward, a frozen learned one),
+    SB3's wrapper does what :class:`ReturnNormalizingCallback` does for the facades' generators;
+    observations stay raw.
+    """
+    return VecNormalize(env, norm_obs=False, norm_reward=True, gamma=gamma)
 
 
 class ReturnNormalizingCallback(BaseCallback):

@@ -20,9 +20,11 @@ from typing import Any
 import cloudpickle
 import numpy as np
 from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecNormalize
 
 import odirl_envs
 from sb3_odirl.baselines import AIRL
+from sb3_odirl.callbacks import with_return_normalized_rewards
 from sb3_odirl.reward_env import learned_reward_env
 from sb3_odirl.validation import check_number, check_seed
 
@@ -58,7 +60,8 @@ class AIRLOnSource:
     :param airl_kwargs: the source AIRL's arguments (:class:`~sb3_odirl.baselines.AIRL`; its
         ``n_envs`` and ``n_steps`` are set here: one env, rounds of :func:`source_rounds`).
     :param ppo_kwargs: the target generator's PPO arguments (SB3's; ``n_envs`` and ``env_kwargs`` for its
-        envs, whose ``env_kwargs`` default to the source AIRL's in ``airl_kwargs``).
+        envs, whose ``env_kwargs`` default to the source AIRL's in ``airl_kwargs``; ``normalize_policy_reward``
+        as the facades', by SB3's reward-only VecNormalize).
     :param shaped: transfer the shaped ``f`` instead of ``g`` (the paper transfers ``g(s)``).
     :param seed: seeds both stages.
     :param verbose: SB3's verbosity, for both.
@@ -137,12 +140,17 @@ class AIRLOnSource:
         """The target envs, rewarded by the source AIRL's frozen reward."""
         n_envs = int(self.ppo_kwargs.get("n_envs", 1))
         env_kwargs = self.ppo_kwargs.get("env_kwargs")  # default: the source AIRL's (airl_kwargs)
-        return learned_reward_env(
+        env = learned_reward_env(
             self.source_airl, self.env_id, shaped=self.shaped, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs
         )
+        if self.ppo_kwargs.get("normalize_policy_reward"):  # the facades' key, for the target PPO
+            return with_return_normalized_rewards(env, self.ppo_kwargs.get("gamma") or 0.99)  # SB3's default gamma
+        return env
 
     def _make_generator(self) -> PPO:
-        kwargs = {k: v for k, v in self.ppo_kwargs.items() if k not in ("n_envs", "env_kwargs")}
+        kwargs = {
+            k: v for k, v in self.ppo_kwargs.items() if k not in ("n_envs", "env_kwargs", "normalize_policy_reward")
+        }
         return PPO(
             self.policy_name, self._generator_env(), seed=self.seed, verbose=self.verbose, device=self.device, **kwargs
         )
@@ -179,9 +187,9 @@ class AIRLOnSource:
         """As SB3's: the generator's env."""
         return self.env
 
-    def get_vec_normalize_env(self) -> None:
-        """No VecNormalize: raw observations."""
-        return None
+    def get_vec_normalize_env(self) -> VecNormalize | None:
+        """The target generator's reward-only VecNormalize (``normalize_policy_reward``), else None."""
+        return None if self.generator is None else self.generator.get_vec_normalize_env()
 
     def predict(
         self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False
@@ -214,6 +222,9 @@ class AIRLOnSource:
         with zipfile.ZipFile(tmp, "w") as z:
             z.writestr("source_airl.zip", source)
             z.writestr("generator.zip", generator.getvalue())
+            norm = self.get_vec_normalize_env()
+            if norm is not None:  # its return statistics (SB3's save leaves them out)
+                z.writestr("return_rms.pkl", cloudpickle.dumps(norm.ret_rms))
             z.writestr(
                 "meta.pkl",
                 cloudpickle.dumps({"class": self.algo_name, "env_id": self.env_id, "init_kwargs": self._init_kwargs}),
@@ -229,6 +240,8 @@ class AIRLOnSource:
         try:
             with zipfile.ZipFile(path) as z:
                 members = {name: z.read(name) for name in ("source_airl.zip", "generator.zip", "meta.pkl")}
+                if "return_rms.pkl" in z.namelist():
+                    members["return_rms.pkl"] = z.read("return_rms.pkl")
         except (zipfile.BadZipFile, KeyError) as e:
             raise ValueError(f"{path} is not a model saved by sb3_odirl.AIRLOnSource.save ({e}).") from e
         meta = cloudpickle.loads(members["meta.pkl"])
@@ -238,4 +251,6 @@ class AIRLOnSource:
             source.write_bytes(members["source_airl.zip"])
             model.source_airl = AIRL.load(source, device=device)
         model.generator = PPO.load(io.BytesIO(members["generator.zip"]), env=model._generator_env(), device=device)
+        if "return_rms.pkl" in members:
+            model.get_vec_normalize_env().ret_rms = cloudpickle.loads(members["return_rms.pkl"])
         return model

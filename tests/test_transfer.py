@@ -90,3 +90,19 @@ def test_benchmark_method_takes_odirls_source_steps_and_checkpoints(tmp_path):
     assert saved.source_steps == r["source_steps"] and saved.num_timesteps == 768
     assert saved.source_airl.generator.n_epochs == 5 * 30  # the generator's 5 epochs, times the maze's r
     assert saved.source_airl.trainer.n_disc_updates_per_round == 4 * 30
+
+
+def test_the_target_generator_scales_its_reward_as_the_facades_do(tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    ppo_kwargs = {**PPO_TINY, "normalize_policy_reward": True, "gamma": 0.9}
+    model = AIRLOnSource(
+        "MlpPolicy", PAPER_MAZE, source_steps=300, airl_kwargs=AIRL_TINY, ppo_kwargs=ppo_kwargs, seed=0
+    )
+    model.learn(256)
+    norm = model.get_vec_normalize_env()
+    assert isinstance(norm, VecNormalize) and norm.norm_reward and not norm.norm_obs and norm.gamma == 0.9
+    assert norm.ret_rms.count > 100  # it scaled the frozen g's rewards of the 256 target steps
+    model.save(tmp_path / "aos.zip")
+    loaded = AIRLOnSource.load(tmp_path / "aos.zip").get_vec_normalize_env().ret_rms
+    assert (loaded.mean, loaded.var, loaded.count) == (norm.ret_rms.mean, norm.ret_rms.var, norm.ret_rms.count)

@@ -83,11 +83,11 @@ def normalized_returns(env: Any, kwargs: dict[str, Any]) -> Any:
     discounted return (:class:`~sb3_odirl.callbacks.ReturnNormalizingCallback`), done by SB3's own
     wrapper where the reward is the env's; observations stay raw.
     """
-    from stable_baselines3.common.vec_env import VecNormalize
+    from sb3_odirl.callbacks import with_return_normalized_rewards
 
     if not kwargs.pop("normalize_policy_reward", False):
         return env
-    return VecNormalize(env, norm_obs=False, norm_reward=True, gamma=kwargs.get("gamma") or 0.99)
+    return with_return_normalized_rewards(env, kwargs.get("gamma") or 0.99)  # SB3's PPO default gamma
 
 
 def train_and_evaluate(
@@ -145,8 +145,6 @@ def train_and_evaluate(
     if algo in ("ppo", "retrain", "airl_on_source") and kwargs.pop("normalize_policy_features", False):
         # The facades' option, for the plain-PPO generators too (one --set for every method of a candidate).
         kwargs["policy_kwargs"] = with_normalized_features(kwargs.get("policy_kwargs"))
-    if algo == "airl_on_source" and kwargs.get("normalize_policy_reward"):
-        raise ValueError("normalize_policy_reward is not supported by AIRL on source's target PPO yet.")
     if algo == "ppo":
         env = make_vec_env(env_id, n_envs=kwargs.pop("n_envs", 1), seed=seed, env_kwargs=kwargs.pop("env_kwargs", None))
         model, per_round = plain_generator(policy, normalized_returns(env, kwargs), seed, kwargs)
