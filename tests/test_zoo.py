@@ -118,6 +118,10 @@ def test_every_shipped_config_entry_is_valid():
             assert "inherit" not in resolved
             for key in ("gamma", "n_steps", "learning_rate", "n_timesteps"):
                 assert resolved[key] == generator[key], (algo, env_id, key)
+    for env_id in ("OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):  # (the maze's BC starts at log_std 0)
+        bc, generator = (load_hyperparams(algo, env_id, evaluate=False) for algo in ("bc", "generator"))
+        for key in ("policy_kwargs", "normalize_policy_features"):  # BC clones into the generator's policy
+            assert bc.get(key) == generator.get(key), ("bc", env_id, key)
     # the paper's code's gamma where no tuning replaced it (Ant's generator is rl-zoo's Ant PPO, gamma 0.99)
     assert load_hyperparams("generator", "OdirlPointMazeHardExploration-target-v0", evaluate=False)["gamma"] == 0.995
 
