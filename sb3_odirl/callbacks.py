@@ -224,9 +224,11 @@ class ReturnNormalizingCallback(BaseCallback):
     HalfCheetah and Ant PPO settings are trained with (``normalize: true``): per env the
     discounted return ``R <- gamma R + r`` feeds a ``RunningMeanStd`` and each reward becomes
     ``clip(r / sqrt(var(R) + 1e-8), -clip, clip)``; ``R`` restarts at every episode end.
-    Without it a learned reward of -10 per step makes PPO's value loss about 500 times the
-    policy loss in gradient norm, so the gradient clip (``max_grad_norm``) leaves the policy a
-    step near Adam's epsilon (issue #12).
+    Without it, at the end of a HalfCheetah AIRL run rewarded with the logit (-8 per step), the
+    value loss's gradient norm was 570 times the policy loss's, and after the gradient clip
+    (``max_grad_norm``) most of the policy's gradient sat below Adam's epsilon; with it the
+    policy got its gradient back, though the run's plateau stayed where it was
+    (docs/results-locomotion.md, issue #12).
 
     Hand-written rather than a VecNormalize because it must see the reward the generator
     maximizes: with ``policy_reward="logit"`` the ``-log pi`` term is added after the env step
