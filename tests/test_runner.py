@@ -21,6 +21,21 @@ def test_every_planned_method_is_a_benchmark_method_and_every_pair_has_a_plan():
             assert set(g.methods) <= set(METHODS) and g.domain in ("source", "target")
 
 
+def test_locomotion_runs_are_evaluated_every_tenth_as_the_source_runs_are():
+    """Issue #12: every 10% of training; and the schedule of run_all.sh's source runs, or their checkpoints
+    would not resume under the runner (a checkpoint is refused under another evaluation schedule)."""
+    import pathlib
+    import re
+
+    from sb3_odirl.benchmark.runner import EVALUATION
+
+    assert set(EVALUATION) == set(PLANS)
+    script = (pathlib.Path(__file__).parents[1] / "benchmarks/locomotion_source/run_all.sh").read_text()
+    evals, episodes = (int(x) for x in re.search(r"--evals (\d+) --episodes (\d+)", script).groups())
+    for pair in ("OdirlHalfCheetah", "OdirlAnt"):
+        assert EVALUATION[pair] == (evals, episodes) and evals >= 10
+
+
 def test_plan_is_seed_major_and_narrowed_by_methods_and_seeds():
     groups, runs, seeds = plan("OdirlPointMaze", ["AIRL", "AIRL (target demonstrations)"], [3, 4])
     assert seeds == [3, 4]

@@ -88,6 +88,18 @@ PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
 }
 
 
+#: Per pair: (evaluations during training, episodes per evaluation), the default of ``--evals``/``--episodes``.
+#: The mazes: 4 x 20 (300-step episodes); locomotion: every 10% of training (issue #12), 5 episodes of 1,000
+#: steps, as the source runs of ``benchmarks/locomotion_source/run_all.sh`` (a checkpoint resumes only with
+#: the evaluation schedule it was made with).
+EVALUATION: dict[str, tuple[int, int]] = {
+    "OdirlPointMaze": (4, 20),
+    "OdirlPointMazeHardExploration": (4, 20),
+    "OdirlHalfCheetah": (10, 5),
+    "OdirlAnt": (10, 5),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class Run:
     """One method on one seed in one group's env."""
@@ -170,8 +182,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workers", type=int, default=2, help="runs at a time (one per core)")
     parser.add_argument("--root", default="benchmarks", help="where the groups' folders go")
     parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="budget per run (default: the YAML's)")
-    parser.add_argument("--evals", type=int, default=4, help="evaluations during training")
-    parser.add_argument("--episodes", type=int, default=20, help="episodes per evaluation")
+    parser.add_argument("--evals", type=int, default=None, help="evaluations during training (default: the pair's)")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes per evaluation (default: the pair's)")
     parser.add_argument("--dry-run", action="store_true", help="list the runs left and stop")
     parser.add_argument(
         "--summary-only",
@@ -184,7 +196,9 @@ def main(argv: list[str] | None = None) -> None:
     seeds = None if args.seeds is None else [int(s) for s in args.seeds.split(",")]
     groups, runs, seeds = plan(args.pair, args.methods, seeds)
     root = pathlib.Path(args.root)
-    extra = ["--evals", str(args.evals), "--episodes", str(args.episodes)]
+    evals, episodes = EVALUATION[args.pair]
+    evals, episodes = args.evals or evals, args.episodes or episodes
+    extra = ["--evals", str(evals), "--episodes", str(episodes)]
     extra += [] if args.n_timesteps is None else ["-n", str(args.n_timesteps)]
     todo = [r for r in runs if not run_file(root / r.group.folder, r.label, r.seed).exists()]
     print(f"{args.pair}: {len(runs)} runs, {len(runs) - len(todo)} done, {len(todo)} to run", flush=True)
