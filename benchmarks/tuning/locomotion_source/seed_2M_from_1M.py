@@ -3,7 +3,8 @@
 The 1M run has the same settings and seed, and runs are deterministic per seed (both had the same
 evaluations at 200k and 400k), so the 2M run's checkpoint is seeded with the 1M run's final model and
 its evaluations at the 2M schedule's points; the 2M run then continues from 1M. Run once from the
-repository root (already done; the run's ``resumed`` records it)."""
+repository root (already done; the run's ``resumed`` records it).
+"""
 
 import json
 import pathlib
