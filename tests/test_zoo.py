@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pathlib
 import re
 import subprocess
 import sys
@@ -201,18 +202,24 @@ def test_an_entrys_env_kwargs_reach_the_zoos_envs_and_ours(tmp_path):
             zoo_argv(["--algo", algo, "--env", ant, "--conf-file", str(conf), "--env-kwargs", "x:1"])
 
 
+def train_zoo_ppo_with(tmp_path, **keys) -> tuple[dict, pathlib.Path, pathlib.Path]:
+    """The zoo's PPO oracle on the maze, its resolved entry plus ``keys``: (the entry, its conf file, the logs)."""
+    entry = yaml.safe_load(resolved_config("ppo", MAZE).read_text())[MAZE]
+    conf = tmp_path / "ppo.yml"
+    conf.write_text(yaml.safe_dump({MAZE: {**entry, **keys}}))
+    logs = tmp_path / "logs"
+    zoo_train(
+        "ppo", "-n", "128", "--seed", "1", "--log-folder", str(logs), "--conf-file", str(conf), "-params", *TINY[:4]
+    )
+    return entry, conf, logs
+
+
 def test_zoo_ppo_normalizes_its_features_as_the_generator_does(tmp_path):
     """normalize_policy_features in the shared generator entry gives the zoo's PPO oracle the same RunningNorm."""
     from imitation.policies.base import NormalizeFeaturesExtractor
     from stable_baselines3 import PPO
 
-    entry = yaml.safe_load(resolved_config("ppo", MAZE).read_text())[MAZE]
-    conf = tmp_path / "ppo.yml"
-    conf.write_text(yaml.safe_dump({MAZE: {**entry, "normalize_policy_features": True}}))
-    logs = tmp_path / "logs"
-    zoo_train(
-        "ppo", "-n", "128", "--seed", "1", "--log-folder", str(logs), "--conf-file", str(conf), "-params", *TINY[:4]
-    )
+    entry, conf, logs = train_zoo_ppo_with(tmp_path, normalize_policy_features=True)
     model = PPO.load(logs / "ppo" / f"{MAZE}_1" / f"{MAZE}.zip")
     extractor = model.policy.features_extractor
     assert isinstance(extractor, NormalizeFeaturesExtractor)
@@ -231,13 +238,7 @@ def test_zoo_ppo_scales_its_reward_as_the_generator_does(tmp_path):
     """normalize_policy_reward in the shared generator entry: the zoo's PPO trains in a reward-only VecNormalize."""
     import pickle
 
-    entry = yaml.safe_load(resolved_config("ppo", MAZE).read_text())[MAZE]
-    conf = tmp_path / "ppo.yml"
-    conf.write_text(yaml.safe_dump({MAZE: {**entry, "normalize_policy_reward": True}}))
-    logs = tmp_path / "logs"
-    zoo_train(
-        "ppo", "-n", "128", "--seed", "1", "--log-folder", str(logs), "--conf-file", str(conf), "-params", *TINY[:4]
-    )
+    entry, conf, logs = train_zoo_ppo_with(tmp_path, normalize_policy_reward=True)
     with open(logs / "ppo" / f"{MAZE}_1" / MAZE / "vecnormalize.pkl", "rb") as f:
         norm = pickle.load(f)  # rl-zoo saves the statistics beside the model
     assert norm.norm_reward and not norm.norm_obs and norm.ret_rms.count > 100
