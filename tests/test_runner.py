@@ -79,7 +79,7 @@ def test_tiny_runs_two_at_a_time_then_the_same_command_has_nothing_left(tmp_path
     assert (tmp_path / "runs" / "bench_logs" / "paper_maze" / "PPO_(ground_truth)_seed0.log").is_file()
     # Off benchmarks/, the models go under the root, never into the benchmarks' own model folders.
     assert run_model_path(tmp_path / "out" / "models" / "paper_maze", "PPO (ground truth)", 0).is_file()
-    assert not (tmp_path / "runs" / "maze_models").exists()
+    assert not (tmp_path / "benchmarks" / "models").exists() and not (tmp_path / "runs" / "models").exists()
     assert summary["in_progress"] == {}
     capsys.readouterr()
     main(argv)
@@ -119,12 +119,18 @@ def test_reward_re_training_trains_a_fresh_ppo_on_the_frozen_learned_reward(tmp_
 
 def test_models_of_groups_with_the_same_last_folder_name_stay_apart():
     from sb3_odirl.benchmark.compare import default_models_dir
+    from sb3_odirl.benchmark.runner import models_dir
 
-    source = default_models_dir("OdirlAnt-source-v0", pathlib.Path("benchmarks/locomotion_source/Ant"))
-    target = default_models_dir("OdirlAnt-target-v0", pathlib.Path("benchmarks/locomotion_target/Ant"))
-    assert source == pathlib.Path("runs/models/locomotion_source/Ant") and source != target
-    maze = default_models_dir("OdirlPointMaze-target-v1", pathlib.Path("benchmarks/paper_maze"))
-    assert maze == pathlib.Path("runs/maze_models/paper_maze")
+    source = default_models_dir(pathlib.Path("benchmarks/locomotion_source/Ant"))
+    target = default_models_dir(pathlib.Path("benchmarks/locomotion_target/Ant"))
+    assert source == pathlib.Path("benchmarks/models/locomotion_source/Ant") and source != target
+    assert default_models_dir("/x/benchmarks/paper_maze") == pathlib.Path("/x/benchmarks/models/paper_maze")
+    assert default_models_dir("elsewhere/paper_maze") == pathlib.Path("runs/models/paper_maze")
+    # The runner's folders are compare's defaults under benchmarks/, and stay apart under another root.
+    assert models_dir(pathlib.Path("benchmarks"), "locomotion_source/Ant") == source
+    assert models_dir(pathlib.Path("runs/bench"), "locomotion_source/Ant") != models_dir(
+        pathlib.Path("runs/bench"), "locomotion_target/Ant"
+    )
 
 
 def test_a_summary_shows_the_evaluations_so_far_of_a_run_killed_half_way(tmp_path):

@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
     """Command line; see the module docstring."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.ablation", description=__doc__)
     parser.add_argument("folders", nargs="+", help="benchmark folders holding the runs of every alpha")
-    parser.add_argument("--models-root", default="runs/maze_models", help="where each folder's models are")
+    parser.add_argument("--models-root", default="benchmarks/models", help="where each folder's models are")
     parser.add_argument("--seeds", default="0,1,2,3,4,5,6,7,8,9")
     parser.add_argument("--episodes", type=int, default=1, help="trajectories per seed and domain")
     parser.add_argument("--out", required=True)

@@ -10,6 +10,11 @@ files carry the evaluation point in their name and ``progress.json`` names the o
 belongs to, so a kill at any moment leaves a consistent checkpoint: the previous one
 until the new ``progress.json`` has replaced it.
 
+Under ``benchmarks/`` the checkpoints are committed with the results, so that a run a session
+could not finish resumes in the next session's clone. A file over :data:`LOCAL_ONLY_BYTES` (ODIRL's
+``B_target`` late in a locomotion run holds about a million transitions, 250 MB) is named
+``*.local.<ext>``, which git ignores; a clone without it starts that run over, with a warning.
+
 A resumed run continues the same training, but it is not a bit-for-bit replica of an
 uninterrupted one: the envs restart their episodes, and the generator's batch sampling
 and the env's noise stream continue from the checkpoint's RNG states rather than from
@@ -23,6 +28,7 @@ import os
 import pathlib
 import random
 import shutil
+import warnings
 from typing import Any
 
 import numpy as np
@@ -34,6 +40,10 @@ from sb3_odirl.baselines import BC
 
 #: Files of one checkpoint besides ``progress.json``, by what the algorithm needs.
 _MODEL, _BUFFERS, _BC_STATE, _RNG, _VEC_NORM = "model", "buffers", "bc_state", "rng", "vec_normalize"
+
+#: Checkpoint files larger than this stay on the machine that wrote them (``*.local.<ext>``, ignored by
+#: git): GitHub refuses files over 100 MB and warns over 50 MB.
+LOCAL_ONLY_BYTES = 50 * 2**20
 
 
 class CheckpointMismatchError(ValueError):
@@ -54,10 +64,22 @@ class RunCheckpoint:
         self.progress_file = self.folder / "progress.json"
 
     def load(self) -> dict[str, Any] | None:
-        """The progress of the last checkpoint (``history``, ``points_done``, ...), or None if there is none."""
+        """The progress of the last checkpoint (``history``, ``points_done``, ...), or None if there is none.
+
+        None too, with a warning, when a file of the checkpoint is missing: a ``*.local.*`` file does
+        not travel with git, so a clone elsewhere has the checkpoint's progress but cannot resume it.
+        """
         if not self.progress_file.is_file():
             return None
         progress = json.loads(self.progress_file.read_text())
+        absent = sorted(name for name in progress.get("files", {}).values() if not (self.folder / name).is_file())
+        if absent:
+            warnings.warn(
+                f"The checkpoint in {self.folder} lacks {', '.join(absent)} (files over {LOCAL_ONLY_BYTES >> 20} MiB "
+                "stay on the machine that wrote them): this run starts over from step 0.",
+                stacklevel=2,
+            )
+            return None
         if progress["settings"] != self.settings:
             keys = {**progress["settings"], **self.settings}
             changed = sorted(k for k in keys if progress["settings"].get(k) != self.settings.get(k))
@@ -95,6 +117,11 @@ class RunCheckpoint:
         # The global generators PPO's action sampling and SB3's buffers draw from.
         rng = {"torch": th.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}  # noqa: NPY002
         th.save(rng, self.folder / files[_RNG])
+        for key, name in files.items():
+            path = self.folder / name
+            if path.stat().st_size > LOCAL_ONLY_BYTES:
+                files[key] = f"{path.stem}.local{path.suffix}"
+                os.replace(path, self.folder / files[key])
         tmp = self.progress_file.with_suffix(".json.tmp")
         tmp.write_text(json.dumps({**progress, "settings": self.settings, "files": files}, indent=1))
         os.replace(tmp, self.progress_file)  # the checkpoint is now this one

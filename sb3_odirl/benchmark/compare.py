@@ -5,9 +5,11 @@
 on each seed with the YAML settings (one process, resumable: finished runs are skipped, and
 a run killed half-way continues from its checkpoint at its last evaluation point) and
 evaluates it on the target's ground truth during training; it writes one JSON per run
-plus ``summary.json`` with every run's evaluations and the provenance. The trained models
-go to ``runs/maze_models/<out, relative to benchmarks/>/`` (``runs/models/...`` off the mazes) or ``--models`` (for
-:mod:`sb3_odirl.benchmark.dd_expert`). ``python -m sb3_odirl.benchmark.maze`` is the same
+plus ``summary.json`` with every run's evaluations and the provenance. The trained models and the
+checkpoints go to ``benchmarks/models/<out, relative to benchmarks/>/`` (tracked by git, so that a later
+session's clone has them: the reward re-trainings and :mod:`sb3_odirl.benchmark.dd_expert` read the
+models, and an unfinished run resumes from its checkpoint), ``runs/models/<out's name>`` for an ``out``
+outside ``benchmarks/``, or ``--models``. ``python -m sb3_odirl.benchmark.maze`` is the same
 with the maze as the default env. Seeds 100-101 are the tuning seeds; report on others.
 """
 
@@ -20,7 +22,7 @@ import pathlib
 import time
 from typing import Any
 
-from sb3_odirl.benchmark.methods import ENV_ID, HARD_MAZE_ID, METHODS, checkpoint_for, train_and_evaluate
+from sb3_odirl.benchmark.methods import ENV_ID, METHODS, checkpoint_for, train_and_evaluate
 from sb3_odirl.benchmark.provenance import provenance
 from sb3_odirl.zoo_config import parse_overrides
 
@@ -43,9 +45,17 @@ def models_subdir(out: str | os.PathLike) -> pathlib.Path:
     )
 
 
-def default_models_dir(env_id: str, out: pathlib.Path) -> pathlib.Path:
-    """Where the models (and checkpoints) of the runs in ``out`` go unless ``--models`` says otherwise."""
-    return pathlib.Path("runs/maze_models" if env_id in (ENV_ID, HARD_MAZE_ID) else "runs/models") / models_subdir(out)
+def default_models_dir(out: str | os.PathLike) -> pathlib.Path:
+    """Where the models (and checkpoints) of the runs in ``out`` go unless ``--models`` says otherwise.
+
+    ``<benchmarks>/models/<models_subdir(out)>`` for an ``out`` inside a ``benchmarks`` folder (committed
+    with the results: checkpoint files over :data:`~sb3_odirl.benchmark.checkpoint.LOCAL_ONLY_BYTES`
+    excepted), ``runs/models/<out's name>`` (ignored by git) elsewhere.
+    """
+    parts = pathlib.Path(out).parts
+    if "benchmarks" in parts[:-1]:
+        return pathlib.Path(*parts[: parts.index("benchmarks") + 1]) / "models" / models_subdir(out)
+    return pathlib.Path("runs/models") / models_subdir(out)
 
 
 def missing_runs(out: pathlib.Path, labels: list[str], seeds: list[int]) -> list[str]:
@@ -114,7 +124,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
         metavar="KEY=VALUE",
         help="override YAML hyperparameters, e.g. ent_coef=0.01 (values parsed as YAML)",
     )
-    parser.add_argument("--models", default=None, help="where the trained models go (default runs/maze_models/<out>)")
+    parser.add_argument(
+        "--models", default=None, help="where the trained models and checkpoints go (default benchmarks/models/<out>)"
+    )
     parser.add_argument(
         "--exact-dd",
         action="store_true",
@@ -131,7 +143,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchma
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    models = pathlib.Path(args.models or default_models_dir(args.env, out))  # kept for later checks (dd_expert)
+    models = pathlib.Path(args.models or default_models_dir(out))  # kept for later checks (dd_expert)
     models.mkdir(parents=True, exist_ok=True)
     checkpoints = models / "checkpoints"  # one folder per unfinished run, deleted once its results are written
     overrides = parse_overrides(args.set)

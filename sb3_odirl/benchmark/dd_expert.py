@@ -1,6 +1,6 @@
 """DD on the expert's transitions against the truth, for saved ODIRL models of any pair.
 
-``python -m sb3_odirl.benchmark.dd_expert runs/maze_models/maze_report/ODIRL_*.zip --out F``
+``python -m sb3_odirl.benchmark.dd_expert benchmarks/models/maze_report/ODIRL_*.zip --out F``
 loads each model, evaluates its DD estimator on every bundled expert transition and
 compares it with the target's replay of that transition (:func:`sb3_odirl.benchmark.diagnostics.dd_on_infeasible`):
 on the mazes the truth is exact (DD is 0 where the replay gives s' back and -inf where

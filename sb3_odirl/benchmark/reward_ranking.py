@@ -176,7 +176,7 @@ def main(argv: list[str] | None = None) -> None:
 
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.reward_ranking", description=__doc__)
     parser.add_argument("folders", nargs="+")
-    parser.add_argument("--models-root", default="runs/maze_models")
+    parser.add_argument("--models-root", default="benchmarks/models")
     parser.add_argument("--out", default=None, help="write the results (with provenance) to this JSON")
     args = parser.parse_args(argv)
     started = time.time()

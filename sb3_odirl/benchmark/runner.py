@@ -26,7 +26,7 @@ import sys
 import time
 
 import odirl_envs
-from sb3_odirl.benchmark.compare import default_models_dir, missing_runs, run_file, write_summary
+from sb3_odirl.benchmark.compare import missing_runs, run_file, write_summary
 from sb3_odirl.benchmark.methods import METHODS
 
 
@@ -133,16 +133,14 @@ def plan(pair: str, methods: list[str] | None, seeds: list[int] | None) -> tuple
     return chosen, runs, seeds
 
 
-def models_dir(run_env: str, root: pathlib.Path, folder: str) -> pathlib.Path:
-    """Where a group's models go: compare's default under ``benchmarks/``, ``<root>/models/<folder>`` elsewhere."""
-    if root == pathlib.Path("benchmarks"):
-        return default_models_dir(run_env, root / folder)
+def models_dir(root: pathlib.Path, folder: str) -> pathlib.Path:
+    """A group's models and checkpoints: ``<root>/models/<folder>`` (under ``benchmarks/``, compare's default)."""
     return root / "models" / folder
 
 
 def command(run: Run, root: pathlib.Path, extra: list[str]) -> list[str]:
     """The ``benchmark.compare`` call of one run (its summary is the runner's to write)."""
-    models = str(models_dir(run.env_id, root, run.group.folder))
+    models = str(models_dir(root, run.group.folder))
     return [
         sys.executable, "-m", "sb3_odirl.benchmark.compare", "--env", run.env_id, "--seeds", str(run.seed),
         "--methods", run.label, "--out", str(root / run.group.folder), "--models", models, "--no-summary", *extra,
@@ -170,7 +168,7 @@ def summarize(pair: str, groups: list[Group], root: pathlib.Path, started: float
         out.mkdir(parents=True, exist_ok=True)
         missing = missing_runs(out, list(full[g.folder].methods), list(report_seeds))
         env_id = group_env(pair, g)
-        write_summary(out, missing, started, models_dir(env_id, root, g.folder) / "checkpoints", env_id)
+        write_summary(out, missing, started, models_dir(root, g.folder) / "checkpoints", env_id)
 
 
 def main(argv: list[str] | None = None) -> None:
