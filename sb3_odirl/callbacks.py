@@ -207,14 +207,16 @@ class PolicyLogitRewardCallback(BaseCallback):
         return True
 
 
-def with_return_normalized_rewards(env: VecEnv, gamma: float) -> VecNormalize:
+def with_return_normalized_rewards(env: VecEnv, gamma: float | None) -> VecNormalize:
     """``env`` in SB3's reward-only ``VecNormalize``: a plain PPO's ``normalize_policy_reward``.
 
     Where the reward a PPO maximizes is the env's own (the true reward, a frozen learned one),
     SB3's wrapper does what :class:`ReturnNormalizingCallback` does for the facades' generators;
     observations stay raw.
+
+    :param gamma: the PPO's discount, which the normalized return uses; None: SB3's PPO default, 0.99.
     """
-    return VecNormalize(env, norm_obs=False, norm_reward=True, gamma=gamma)
+    return VecNormalize(env, norm_obs=False, norm_reward=True, gamma=0.99 if gamma is None else gamma)
 
 
 class ReturnNormalizingCallback(BaseCallback):

@@ -144,7 +144,7 @@ class AIRLOnSource:
             self.source_airl, self.env_id, shaped=self.shaped, n_envs=n_envs, seed=self.seed, env_kwargs=env_kwargs
         )
         if self.ppo_kwargs.get("normalize_policy_reward"):  # the facades' key, for the target PPO
-            return with_return_normalized_rewards(env, self.ppo_kwargs.get("gamma") or 0.99)  # SB3's default gamma
+            return with_return_normalized_rewards(env, self.ppo_kwargs.get("gamma"))
         return env
 
     def _make_generator(self) -> PPO:

@@ -166,3 +166,18 @@ def test_normalization_options_refuse_what_they_cannot_do(maze_demos):
         AIRL("MlpPolicy", MAZE, maze_demos, normalize_reward_output="yes", **TINY)
     bc = BC("MlpPolicy", MAZE, maze_demos, batch_size=64, normalize_policy_features=True)
     assert isinstance(bc.policy.features_extractor, NormalizeFeaturesExtractor)
+
+
+def test_plain_ppo_return_normalization_discounts_with_the_ppo_gamma():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_odirl.benchmark.methods import normalized_returns
+
+    env = make_vec_env("OdirlPointMaze-target-v1", n_envs=1, seed=0)
+    assert normalized_returns(env, {}) is env  # off unless asked for
+    for given, used in [({}, 0.99), ({"gamma": 0.95}, 0.95), ({"gamma": 0.0}, 0.0)]:  # 0.99: SB3's PPO default
+        kwargs = {"normalize_policy_reward": True, **given}
+        wrapped = normalized_returns(env, kwargs)
+        assert wrapped.gamma == used and wrapped.norm_reward and not wrapped.norm_obs
+        assert "normalize_policy_reward" not in kwargs  # popped: PPO itself does not take it
+    env.close()

@@ -87,7 +87,7 @@ def normalized_returns(env: Any, kwargs: dict[str, Any]) -> Any:
 
     if not kwargs.pop("normalize_policy_reward", False):
         return env
-    return with_return_normalized_rewards(env, kwargs.get("gamma") or 0.99)  # SB3's PPO default gamma
+    return with_return_normalized_rewards(env, kwargs.get("gamma"))
 
 
 def train_and_evaluate(
