@@ -12,7 +12,7 @@ until the new ``progress.json`` has replaced it.
 
 Under ``benchmarks/`` the checkpoints are committed with the results, so that a run a session
 could not finish resumes in the next session's clone. A file over :data:`LOCAL_ONLY_BYTES` (ODIRL's
-``B_target`` late in a locomotion run holds about a million transitions, 250 MB) is named
+``B_target`` on Ant: about 49 MB per 100k target transitions, 490 MB at 1M) is named
 ``*.local.<ext>``, which git ignores; a clone without it starts that run over, with a warning.
 
 A resumed run continues the same training, but it is not a bit-for-bit replica of an
