@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
@@ -47,3 +48,24 @@ def test_the_oracle_trains_with_the_settings_env_kwargs(tmp_path, env_kwargs):
 def test_bad_env_kwargs_are_refused():
     with pytest.raises(TypeError, match="env_kwargs must be a dict"):
         AIRL("MlpPolicy", ANT.target_id, env_kwargs=["terminate_when_unhealthy"], **TINY)
+
+
+class _ConstantPolicy:
+    """``predict`` always gives the same action."""
+
+    def __init__(self, action):
+        self.action = action
+
+    def predict(self, obs, deterministic=True):
+        return self.action, None
+
+
+def test_evaluations_tell_terminated_episodes_from_time_limits():
+    # Why it matters: on Ant a policy trained with the fixed horizon can hop above healthy_z_range and
+    # be terminated at evaluation, which the return alone does not say (docs/results-locomotion.md).
+    from sb3_odirl.benchmark.evaluation import evaluate
+
+    falls = evaluate(_ConstantPolicy(0), "CartPole-v1", n_episodes=3).summary()  # pushed left: falls within ~10 steps
+    assert falls["terminated_rate"] == 1.0 and falls["length_mean"] < 50
+    maze = evaluate(_ConstantPolicy(np.zeros(2, dtype=np.float32)), "OdirlPointMaze-target-v1", n_episodes=2)
+    assert maze.summary()["terminated_rate"] == 0.0 and list(maze.lengths) == [300, 300]  # the fixed horizon

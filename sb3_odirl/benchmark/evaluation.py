@@ -17,19 +17,29 @@ class Evaluation:
     :param reached: whether ``info["is_success"]`` was true at any step (None where undefined).
     :param final_success: ``info["is_success"]`` at the last step (None where undefined).
     :param xy: per episode, the (T+1, 2) positions (the first two observation entries) for plots.
+    :param terminated: whether the episode ended by termination (Ant's health check: the torso
+        outside ``healthy_z_range``), not by the time limit.
     """
 
     returns: np.ndarray
     reached: np.ndarray | None
     final_success: np.ndarray | None
     xy: list[np.ndarray]
+    terminated: np.ndarray
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Steps per episode."""
+        return np.array([len(path) - 1 for path in self.xy])
 
     def summary(self) -> dict[str, float]:
-        """Means over episodes (return std too)."""
+        """Means over episodes (return std too; ``terminated_rate``: the share ended by termination)."""
         out = {
             "return_mean": float(self.returns.mean()),
             "return_std": float(self.returns.std()),
             "episodes": len(self.returns),
+            "length_mean": float(self.lengths.mean()),
+            "terminated_rate": float(self.terminated.mean()),
         }
         if self.reached is not None:
             out["reached_rate"] = float(self.reached.mean())
@@ -43,7 +53,7 @@ def evaluate(
     """Run ``model.predict`` for ``n_episodes`` episodes of ``env_id`` (seeded ``seed``, ``seed + 1``, ...)."""
     env = gym.make(env_id)
     norm = model.get_vec_normalize_env() if hasattr(model, "get_vec_normalize_env") else None
-    returns, reached, final, paths = [], [], [], []
+    returns, reached, final, paths, ended = [], [], [], [], []
     has_success = None
     try:
         for episode in range(n_episodes):
@@ -63,8 +73,13 @@ def evaluate(
             reached.append(hit)
             final.append(bool(info.get("is_success", False)))
             paths.append(np.stack(xy))
+            ended.append(bool(terminated))
     finally:
         env.close()
     return Evaluation(
-        np.array(returns), np.array(reached) if has_success else None, np.array(final) if has_success else None, paths
+        np.array(returns),
+        np.array(reached) if has_success else None,
+        np.array(final) if has_success else None,
+        paths,
+        np.array(ended),
     )
