@@ -26,6 +26,7 @@ LABELS = ["AIRL", "GAIL", "ODIRL (paper)", "ODIRL (consistent)", "ODIRL (expert_
 
 
 def episodes(model, env_id: str, **env_kwargs) -> list[dict]:
+    """Return, length, how it ended and the torso's final height of 5 deterministic episodes."""
     env, out = gym.make(env_id, **env_kwargs), []
     for episode in range(5):
         obs, _ = env.reset(seed=10_000 + episode)
@@ -51,8 +52,8 @@ for env_id, folder in GROUPS.items():
             rows.append({"env_id": env_id, "label": label, "seed": seed,
                          "terminating": episodes(model, env_id),
                          "fixed_horizon": episodes(model, env_id, terminate_when_unhealthy=False)})  # fmt: skip
-            t = rows[-1]
-            print(env_id, label, seed, [(e["length"], round(e["final_z"], 2)) for e in t["terminating"]],
-                  [round(e["return"]) for e in t["terminating"]], [round(e["return"]) for e in t["fixed_horizon"]])  # fmt: skip
+            ends = [(e["length"], round(e["final_z"], 2)) for e in rows[-1]["terminating"]]
+            returns = [[round(e["return"]) for e in rows[-1][k]] for k in ("terminating", "fixed_horizon")]
+            print(env_id, label, seed, ends, *returns)
 out = pathlib.Path(__file__).with_name("hop_terminations.json")
 out.write_text(json.dumps({"runs": rows, "provenance": provenance(started)}, indent=1))
