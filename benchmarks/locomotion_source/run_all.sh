@@ -54,6 +54,9 @@ CAND=${3:-imitation_tuned}
 # reward), the half of rl-zoo's `normalize: true` the candidates above dropped: at the end of the _logit run the
 # generator's rewards were -8 per step (returns -410), so PPO's value loss had 570x the policy loss's gradient norm
 # and the clip to max_grad_norm 0.8 left the policy's per-parameter gradients at Adam's eps (55% below 1e-5).
+# Candidate "zoo_ppo_ant_terminating" (Ant): zoo_ppo_ant trained with Ant's own termination (the paper's setting)
+# instead of the fixed horizon, under which the policies hop above healthy_z_range and the terminating evaluation
+# ends their episodes early.
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
@@ -125,6 +128,14 @@ case "$PAIR:$CAND" in
          clip_range=0.1 ent_coef=0.000401762 vf_coef=0.58096 max_grad_norm=0.8
          "policy_kwargs=dict(log_std_init=-1, ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
          "env_kwargs={terminate_when_unhealthy: false}")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  Ant:zoo_ppo_ant_terminating)   # zoo_ppo_ant trained in the registered Ant, which terminates when the torso leaves
+    # healthy_z_range, as the paper's code trained (gym's Ant): with the fixed horizon the Ant policies learn to hop
+    # above z = 1.0 and the terminating evaluation ends those episodes early (docs/results-locomotion.md).
+    GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
+         clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
+         "env_kwargs={terminate_when_unhealthy: true}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
   Ant:zoo_ppo_ant|Ant:zoo_ppo_ant_logit)   # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
