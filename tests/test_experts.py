@@ -195,7 +195,9 @@ def test_the_recorded_random_baseline_is_what_the_seeded_random_policy_gets():
     seed = stats["source"]["seed"]
     space = gym.make(pair.source_id).action_space
     again = run_expert(UniformRandomPolicy(space, seed), pair.source_id, stats["source"]["episodes"], seed, False)
-    assert again.stats()["return_mean"] == stats["source"]["return_mean"]
+    # The same episodes; the mean may differ in its last bit between machines (here -167.18137546533774 against
+    # the recorded -167.18137546533777), which says nothing about the policy or the env.
+    assert again.stats()["return_mean"] == pytest.approx(stats["source"]["return_mean"], rel=1e-12, abs=0)
     for name in odirl_envs.PAIRS:  # every pair has one: the 0 of its normalized scores
         random = odirl_envs.load_stats(name)["random"]
         assert random["source"]["return_mean"] < odirl_envs.load_stats(name)["source"]["return_mean"]
