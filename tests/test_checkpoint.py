@@ -160,7 +160,7 @@ def test_files_too_large_for_git_stay_local_and_a_clone_without_them_starts_over
     model = _tiny_odirl(maze_demos).learn(256)
     model.save_replay_buffer(tmp_path / "size.pkl")
     buffers_size = (tmp_path / "size.pkl").stat().st_size
-    monkeypatch.setattr(checkpoint, "LOCAL_ONLY_BYTES", buffers_size - 1)  # only the buffers are larger
+    monkeypatch.setattr(checkpoint, "LOCAL_ONLY_BYTES", buffers_size - 1)  # the buffers are over it
     ckpt = RunCheckpoint(tmp_path / "run", {"budget": 512})
     ckpt.save(model, {"history": [], "points_done": 1, "resumed": []})
     files = json.loads(ckpt.progress_file.read_text())["files"]
@@ -169,14 +169,12 @@ def test_files_too_large_for_git_stay_local_and_a_clone_without_them_starts_over
     for name in files.values():  # local exactly when over the limit
         assert (".local." in name) == ((ckpt.folder / name).stat().st_size > buffers_size - 1), name
     repo = pathlib.Path(__file__).resolve().parents[1]
-    ignored = subprocess.run(
-        ["git", "check-ignore", "--no-index", "-q", "benchmarks/models/x/checkpoints/run/" + files["buffers"]],
-        cwd=repo,
-    )
-    kept = subprocess.run(
-        ["git", "check-ignore", "--no-index", "-q", "benchmarks/models/x/checkpoints/run/" + files["rng"]], cwd=repo
-    )
-    assert (ignored.returncode, kept.returncode) == (0, 1)  # git leaves out the large file, keeps the rest
+
+    def ignored(name: str) -> bool:
+        path = "benchmarks/models/x/checkpoints/run/" + name
+        return subprocess.run(["git", "check-ignore", "--no-index", "-q", path], cwd=repo).returncode == 0
+
+    assert ignored(files["buffers"]) and not ignored(files["rng"])  # git leaves out the large file, keeps the rest
     assert ckpt.restore(_tiny_odirl(maze_demos), ckpt.load()).dynamics.n_target == model.dynamics.n_target
     (ckpt.folder / files["buffers"]).unlink()  # a clone has everything but the local file
     with pytest.warns(UserWarning, match="lacks buffers_point1.local.pkl .* starts over from step 0"):
