@@ -22,8 +22,9 @@ from sb3_odirl.adversarial import AdversarialAlgorithm
 from sb3_odirl.callbacks import PolicyLogitRewardCallback
 from sb3_odirl.validation import check_demonstrations, check_number, check_seed, describe_model_file, validate_bc_args
 
-#: The generator's reward: imitation's ``f``, or the AIRL paper's logit ``f - log pi``.
-POLICY_REWARDS = ("f", "logit")
+#: The generator's reward: imitation's ``f``, the AIRL paper's logit ``f - log pi``, or the paper's
+#: code's ``softplus(f - log pi) = -log(1 - D)``.
+POLICY_REWARDS = ("f", "logit", "softplus")
 
 
 class AIRL(AdversarialAlgorithm):
@@ -38,6 +39,10 @@ class AIRL(AdversarialAlgorithm):
         ``"logit"``: the AIRL paper's and ODIRL's ``log D - log(1 - D) = f - log pi(a|s)``
         (:class:`~sb3_odirl.callbacks.PolicyLogitRewardCallback`; an on-policy generator,
         and no VecNormalize reward normalization, which would scale ``f`` but not ``log pi``).
+        ``"softplus"``: ``-log(1 - D) = softplus(f - log pi)``, what the paper's code (built on
+        gail-airl-ppo) rewards; always positive, so with a terminating env (Ant's health check)
+        staying alive pays, where ``f`` (mostly negative on the generator's samples) pays for ending
+        the episode. Same requirements as ``"logit"``.
     :param kwargs: see :class:`~sb3_odirl.adversarial.AdversarialAlgorithm`.
     """
 
@@ -51,7 +56,7 @@ class AIRL(AdversarialAlgorithm):
         demonstrations: Any = None,
         *,
         state_only: bool = True,
-        policy_reward: Literal["f", "logit"] = "f",
+        policy_reward: Literal["f", "logit", "softplus"] = "f",
         **kwargs: Any,
     ) -> None:
         if policy_reward not in POLICY_REWARDS:
@@ -63,29 +68,31 @@ class AIRL(AdversarialAlgorithm):
             "policy_reward": policy_reward,
         }
         super().__init__(policy, env, demonstrations, **kwargs)
-        if policy_reward == "logit":
+        if policy_reward != "f":
             self._reward_the_logit()
 
     def _reward_the_logit(self) -> None:
-        """Train the generator on ``f - log pi`` (checked before any training)."""
+        """Train the generator on ``f - log pi``, or its softplus (checked before any training)."""
+        name = f"policy_reward={self.policy_reward!r}"
         if not isinstance(self.generator, OnPolicyAlgorithm):
             raise ValueError(
-                f"policy_reward='logit' needs an on-policy generator (PPO) that records log pi per step; "
+                f"{name} needs an on-policy generator (PPO) that records log pi per step; "
                 f"got {type(self.generator).__name__}. Use policy_reward='f' with it."
             )
         if self.generator_reward_norm is not None:
             raise ValueError(
-                "policy_reward='logit' with normalize_reward_output=True would scale f but not log pi; "
-                "use one or the other."
+                f"{name} with normalize_reward_output=True would scale f but not log pi; use one or the other "
+                "(normalize_policy_reward=True scales the whole reward)."
             )
         norm = self.get_vec_normalize_env()
         if norm is not None and norm.norm_reward:
             raise ValueError(
-                "policy_reward='logit' with VecNormalize(norm_reward=True) would scale f but not log pi; "
+                f"{name} with VecNormalize(norm_reward=True) would scale f but not log pi; "
                 "use norm_reward=False (or normalize: \"{'norm_reward': False}\" in the zoo)."
             )
         trainer = self.trainer
-        trainer.gen_callback = CallbackList([c for c in (trainer.gen_callback, PolicyLogitRewardCallback()) if c])
+        logit = PolicyLogitRewardCallback(softplus=self.policy_reward == "softplus")
+        trainer.gen_callback = CallbackList([c for c in (trainer.gen_callback, logit) if c])
 
     def _make_reward_net(self, kwargs: dict[str, Any]) -> RewardNet:
         return BasicShapedRewardNet(

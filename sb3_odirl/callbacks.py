@@ -199,11 +199,20 @@ class PolicyLogitRewardCallback(BaseCallback):
     buffer (``on_step`` runs just before ``rollout_buffer.add``).
 
     SB3 has no hook for a reward term that depends on the policy, hence this callback.
+
+    :param softplus: reward ``softplus(f - log pi) = -log(1 - D)`` instead, as the paper's code
+        does (gail-airl-ppo's AIRL: ``-logsigmoid(-logits)``).
     """
+
+    def __init__(self, softplus: bool = False) -> None:
+        super().__init__()
+        self.softplus = softplus
 
     def _on_step(self) -> bool:
         rewards = self.locals["rewards"]
         rewards -= self.locals["log_probs"].cpu().numpy().reshape(rewards.shape)
+        if self.softplus:
+            np.logaddexp(0.0, rewards, out=rewards)
         return True
 
 

@@ -200,20 +200,28 @@ def test_source_actions_are_what_predict_would_sample(algo_env):
 
 @pytest.mark.parametrize("cls", [AIRL, ODIRL])
 def test_logit_policy_reward_is_f_minus_log_pi(cls, maze_demos, tmp_path):
-    """policy_reward='logit': the generator's rewards are f - log pi of the sampled actions, step by step."""
+    """policy_reward='logit' / 'softplus': the generator's rewards are f - log pi of the sampled actions,
+    or its softplus -log(1 - D) (the paper's code), step by step."""
     models = {}
-    for policy_reward in ("f", "logit"):
+    for policy_reward in ("f", "logit", "softplus"):
         extra = TINY_DD if cls is ODIRL else {}
         models[policy_reward] = cls("MlpPolicy", MAZE, maze_demos, seed=0, policy_reward=policy_reward, **TINY, **extra)
         models[policy_reward].learn(256)  # one round: the same policy and actions (the maze's horizon is 300)
-    f, logit = (models[k].generator.rollout_buffer for k in ("f", "logit"))
+    f, logit, softplus = (models[k].generator.rollout_buffer for k in ("f", "logit", "softplus"))
     np.testing.assert_array_equal(logit.actions, f.actions)
+    np.testing.assert_array_equal(softplus.actions, f.actions)
     np.testing.assert_allclose(logit.rewards, f.rewards - f.log_probs, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(softplus.rewards, np.logaddexp(0.0, f.rewards - f.log_probs), rtol=1e-5, atol=1e-6)
     assert np.abs(f.log_probs).mean() > 0.1  # the term is not negligible here
-    models["logit"].save(tmp_path / "m.zip")
-    loaded = cls.load(tmp_path / "m.zip")
-    assert loaded.policy_reward == "logit"
-    assert "PolicyLogitRewardCallback" in repr(loaded.trainer.gen_callback.callbacks)
+    assert (softplus.rewards > 0).all() and np.abs(softplus.rewards - logit.rewards).max() > 0.01
+    for policy_reward in ("logit", "softplus"):
+        models[policy_reward].save(tmp_path / f"{policy_reward}.zip")
+        loaded = cls.load(tmp_path / f"{policy_reward}.zip")
+        assert loaded.policy_reward == policy_reward
+        (callback,) = [
+            c for c in loaded.trainer.gen_callback.callbacks if type(c).__name__ == "PolicyLogitRewardCallback"
+        ]
+        assert callback.softplus == (policy_reward == "softplus")
 
 
 def test_gail_logit_policy_reward_is_the_unsaturated_logit(maze_demos, tmp_path):
@@ -247,6 +255,8 @@ def test_logit_policy_reward_refuses_what_it_cannot_do(maze_demos):
         AIRL("MlpPolicy", MAZE, maze_demos, policy_reward="log_d")
     with pytest.raises(ValueError, match="on-policy generator"):
         AIRL("MlpPolicy", MAZE, maze_demos, policy_reward="logit", generator_class=SAC, demo_batch_size=64)
+    with pytest.raises(ValueError, match="'softplus' with normalize_reward_output"):
+        AIRL("MlpPolicy", MAZE, maze_demos, policy_reward="softplus", normalize_reward_output=True, **TINY)
     with pytest.raises(ValueError, match="norm_reward"):
         AIRL("MlpPolicy", VecNormalize(make_vec_env(MAZE, n_envs=1)), maze_demos, policy_reward="logit", **TINY)
 

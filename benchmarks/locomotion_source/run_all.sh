@@ -57,6 +57,10 @@ CAND=${3:-imitation_tuned}
 # Candidate "zoo_ppo_ant_terminating" (Ant): zoo_ppo_ant trained with Ant's own termination (the paper's setting)
 # instead of the fixed horizon, under which the policies hop above healthy_z_range and the terminating evaluation
 # ends their episodes early.
+# Candidate "zoo_ppo_ant_terminating_softplus_retnorm" (Ant): zoo_ppo_ant_terminating with the paper's code's generator
+# reward softplus(f - log pi) = -log(1 - D) (policy_reward=softplus), which is positive, so that staying alive pays
+# where imitation's output-normalized f paid for ending the episode (zoo_ppo_ant_terminating: 60-100% of the
+# evaluation episodes terminated), with the return normalization (_retnorm) that scales without moving its sign.
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
@@ -130,7 +134,7 @@ case "$PAIR:$CAND" in
          "env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  Ant:zoo_ppo_ant_terminating)   # zoo_ppo_ant trained in the registered Ant, which terminates when the torso leaves
+  Ant:zoo_ppo_ant_terminating|Ant:zoo_ppo_ant_terminating_softplus_retnorm)   # zoo_ppo_ant trained in the registered Ant, which terminates when the torso leaves
     # healthy_z_range, as the paper's code trained (gym's Ant): with the fixed horizon the Ant policies learn to hop
     # above z = 1.0 and the terminating evaluation ends those episodes early (docs/results-locomotion.md).
     GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
@@ -163,6 +167,7 @@ NORM=(normalize_reward_output=true "$FEATURES")
 # _logit: the generator maximizes the discriminator's logit log D - log(1 - D) (policy_reward=logit): AIRL's
 # f - log pi, whose -log pi cannot be output-normalized with f; GAIL's unsaturated logit, which can
 case "$CAND" in *_logit|*_logit_*) DISC+=(policy_reward=logit) ;; esac
+case "$CAND" in *_softplus|*_softplus_*) DISC+=(policy_reward=softplus) ;; esac  # GAIL's default already
 STAGES=${STAGES:-"AIRL GAIL PPO"}   # which of the tuning runs to make, e.g. STAGES=PPO for the ceiling only
 case "${1:?tune or report}" in
   tune)
@@ -171,7 +176,8 @@ case "${1:?tune or report}" in
     for stage in $STAGES; do
       case $stage in
         AIRL|GAIL) norm=("${NORM[@]}")
-          [[ $stage = AIRL && ( $CAND = *_logit || $CAND = *_logit_* ) ]] && norm=(normalize_reward_output=false "$FEATURES")
+          [[ $stage = AIRL && ( $CAND = *_logit || $CAND = *_logit_* || $CAND = *_softplus_* ) ]] &&
+            norm=(normalize_reward_output=false "$FEATURES")
           compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "$stage" --out "$out" \
             --set "${GEN[@]}" "${DISC[@]}" "${norm[@]}" ;;
         PPO) compare --seeds "${SEEDS:-100,101}" -n "$N" --methods "PPO (ground truth)" --out "$out" \
