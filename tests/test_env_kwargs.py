@@ -32,17 +32,31 @@ def test_every_env_odirl_makes_gets_them_and_load_keeps_them(tmp_path):
 
 
 @pytest.mark.parametrize("env_kwargs", [FIXED, {}])
-def test_the_oracle_trains_with_the_settings_env_kwargs(tmp_path, env_kwargs):
+def test_the_oracle_trains_with_the_settings_env_kwargs(tmp_path, env_kwargs, monkeypatch):
     # A random policy's Ant (std 1, whatever the YAML's initial log-std) falls within a few hundred
     # steps (174 on average); with the flag off every episode runs the full 1,000.
+    from sb3_odirl.benchmark import evaluation
+
+    made, evaluate = [], evaluation.evaluate
+
+    def recording(*args, env_kwargs=None, **kwargs):
+        made.append(env_kwargs)
+        return evaluate(*args, env_kwargs=env_kwargs, **kwargs)
+
+    monkeypatch.setattr(evaluation, "evaluate", recording)
     overrides = {"env_kwargs": env_kwargs, "n_envs": 1, "n_steps": 1024, "batch_size": 256, "n_epochs": 1}
     overrides["policy_kwargs"] = "dict(log_std_init=0.0)"
-    train_and_evaluate("PPO (ground truth)", 0, 1024, 1, 1, str(tmp_path), overrides=overrides, env_id=ANT.source_id)
+    r = train_and_evaluate(
+        "PPO (ground truth)", 0, 1024, 1, 1, str(tmp_path), overrides=overrides, env_id=ANT.source_id
+    )
     lengths = [e["l"] for e in PPO.load(run_model_path(tmp_path, "PPO (ground truth)", 0)).ep_info_buffer]
     if env_kwargs:
         assert lengths == [1000]
+        # Scored in the registered Ant, and also in the env as trained (the "as_trained" diagnostic).
+        assert made == [None, FIXED] and set(r["final"]["as_trained"]) >= {"return_mean", "terminated_rate"}
     else:
         assert len(lengths) > 1 and max(lengths) < 1000
+        assert made == [None] and "as_trained" not in r["final"]
 
 
 def test_bad_env_kwargs_are_refused():
@@ -69,3 +83,10 @@ def test_evaluations_tell_terminated_episodes_from_time_limits():
     assert falls["terminated_rate"] == 1.0 and falls["length_mean"] < 50
     maze = evaluate(_ConstantPolicy(np.zeros(2, dtype=np.float32)), "OdirlPointMaze-target-v1", n_episodes=2)
     assert maze.summary()["terminated_rate"] == 0.0 and list(maze.lengths) == [300, 300]  # the fixed horizon
+    short = evaluate(
+        _ConstantPolicy(np.zeros(2, dtype=np.float32)),
+        "OdirlPointMaze-target-v1",
+        2,
+        env_kwargs={"max_episode_steps": 5},
+    )
+    assert list(short.lengths) == [5, 5]  # env_kwargs reach gym.make

@@ -48,10 +48,18 @@ class Evaluation:
 
 
 def evaluate(
-    model: Any, env_id: str, n_episodes: int = 20, seed: int = 10_000, deterministic: bool = True
+    model: Any,
+    env_id: str,
+    n_episodes: int = 20,
+    seed: int = 10_000,
+    deterministic: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Evaluation:
-    """Run ``model.predict`` for ``n_episodes`` episodes of ``env_id`` (seeded ``seed``, ``seed + 1``, ...)."""
-    env = gym.make(env_id)
+    """Run ``model.predict`` for ``n_episodes`` episodes of ``env_id`` (seeded ``seed``, ``seed + 1``, ...).
+
+    :param env_kwargs: ``gym.make`` arguments (None: the registered env as it is, the task scored on).
+    """
+    env = gym.make(env_id, **(env_kwargs or {}))
     norm = model.get_vec_normalize_env() if hasattr(model, "get_vec_normalize_env") else None
     returns, reached, final, paths, ended = [], [], [], [], []
     has_success = None

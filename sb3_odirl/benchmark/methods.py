@@ -106,6 +106,9 @@ def train_and_evaluate(
 
     The evaluations run the registered ``env_id`` as it is: settings' ``env_kwargs`` (e.g. a fixed
     horizon for training) change the envs the method trains in, never the task it is scored on.
+    Where they are given, each point is also evaluated in the env as trained (``as_trained`` in the
+    history; on Ant: without the health check's termination, as imitation's seals/Ant scores), a
+    diagnostic that tells a lost skill from an episode the registered env ends early.
 
     Runs in a worker. On the maze it also records the learned g(s) over the maze and
     the DD diagnostics; with ``exact_dd`` (a diagnostic, not a method: it needs both
@@ -138,6 +141,7 @@ def train_and_evaluate(
     if kwargs.get("alpha", 0) is None:
         kwargs.pop("alpha")
     budget = n_timesteps or budget
+    trained_env_kwargs = kwargs.get("env_kwargs") or None  # for the "as trained" evaluation
     settings = {"algo": algo, "kwargs": json.loads(json.dumps(kwargs, sort_keys=True, default=repr)), "budget": budget}
     if kwargs.get("demonstrations") in ("source", "target"):  # which of the pair's bundled sets
         kwargs["demonstrations"] = odirl_envs.load_demonstrations(env_id, kwargs["demonstrations"])
@@ -205,7 +209,10 @@ def train_and_evaluate(
         result = evaluate(model, env_id, n_episodes)
         step = {"demonstration_samples": model.samples_seen} if algo == "bc" else {}
         disc = {"disc": dict(model.disc_stats)} if getattr(model, "disc_stats", None) else {}  # the game's balance
-        history.append({"target_steps": model.num_timesteps, **step, **result.summary(), **disc})
+        as_trained = {}
+        if trained_env_kwargs is not None:
+            as_trained = {"as_trained": evaluate(model, env_id, n_episodes, env_kwargs=trained_env_kwargs).summary()}
+        history.append({"target_steps": model.num_timesteps, **step, **result.summary(), **as_trained, **disc})
         if ckpt is not None:
             progress = {"history": history, "points_done": done, "resumed": resumed}
             ckpt.save(model, {**progress, "train_s": train_s_before + time.time() - started})
