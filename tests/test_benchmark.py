@@ -224,3 +224,18 @@ def test_normalized_scores_put_random_at_0_the_expert_at_1_and_the_oracle_at_1_i
 
     table = rows([run("PPO (ground truth)", 0, 2000.0), run("AIRL", 0, stats["target"]["return_mean"])])
     assert "0: 2000.0 (" in table[2] and "/ 1.00)" in table[2] and "/ 0.00)" in table[3]
+
+
+def test_as_trained_scores_the_evaluations_in_the_env_as_trained():
+    from sb3_odirl.benchmark.table import as_trained
+
+    def point(ret, trained=None):
+        return {"return_mean": ret, **({} if trained is None else {"as_trained": {"return_mean": trained}})}
+
+    fixed = {"label": "AIRL", "env_id": "OdirlAnt-target-v0", "seed": 0}
+    fixed["history"] = [point(300.0, 900.0), point(100.0, 1200.0)]
+    fixed["final"] = fixed["history"][-1]
+    older = {**fixed, "seed": 1, "history": [point(50.0), point(60.0)], "final": point(60.0)}
+    (run,) = as_trained([fixed, older])  # the run made before the diagnostic is left out
+    assert [h["return_mean"] for h in run["history"]] == [900.0, 1200.0] and run["final"]["return_mean"] == 1200.0
+    assert fixed["final"]["return_mean"] == 100.0  # the registered env's scores are not overwritten

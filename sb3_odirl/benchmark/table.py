@@ -10,7 +10,9 @@ its normalized score, 0 = a uniform-random policy and 1 = the expert in that dom
 (:func:`normalized_score`), and in a target also 0 = the source expert executed there,
 1 = the ``PPO (ground truth)`` oracle's median (:func:`target_score`). Partial folders
 (runs still missing) print what is there; ``--in-progress`` adds the evaluations so far of runs
-killed half-way (``in_progress`` in a folder's ``summary.json``).
+killed half-way (``in_progress`` in a folder's ``summary.json``); ``--as-trained`` scores the
+evaluations made in the env as trained instead (``as_trained`` in the history: on Ant the fixed
+horizon), for the runs that have them.
 """
 
 from __future__ import annotations
@@ -43,6 +45,19 @@ def load_runs(folders: list[str], in_progress: bool = False) -> list[dict[str, A
                         {**run, "label": label, "final": run["history"][-1], "folder": pathlib.Path(folder).name}
                     )
     return runs
+
+
+def as_trained(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The runs whose evaluations were also made in the env as trained, scored by those evaluations.
+
+    Runs without them (no ``env_kwargs`` in their settings, or made before the diagnostic) are left out.
+    """
+    out = []
+    for run in runs:
+        if run["history"] and all("as_trained" in h for h in run["history"]):
+            history = [h["as_trained"] for h in run["history"]]
+            out.append({**run, "history": history, "final": run["final"].get("as_trained", history[-1])})
+    return out
 
 
 #: The label of the ground-truth reference whose median final return is the target score's 1.
@@ -191,8 +206,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--in-progress", action="store_true", help="also the runs in progress (their evaluations so far)"
     )
+    parser.add_argument(
+        "--as-trained", action="store_true", help="score the evaluations in the env as trained (Ant: fixed horizon)"
+    )
     args = parser.parse_args(argv)
     runs = load_runs(args.folders, args.in_progress)
+    if args.as_trained:
+        runs = as_trained(runs)
     print("\n".join(dd_rows(runs) if args.dd else (compact_rows if args.compact else rows)(runs, args.reached)))
 
 
