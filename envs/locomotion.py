@@ -47,6 +47,46 @@ class DisabledActuators(gym.ActionWrapper):
         return action
 
 
+class AbsorbingTermination(gym.Wrapper):
+    """After the env terminates, stay in an absorbing state until the time limit instead of ending.
+
+    Kostrikov et al.'s absorbing states (Discriminator-Actor-Critic, ICLR 2019), for adversarial
+    imitation on an env that terminates: the step that terminates returns ``absorbing_obs`` (its
+    reward is the env's), and every later step returns it again with reward 0 whatever the action,
+    until the ``TimeLimit`` outside truncates the episode. Episodes then all have the time limit's
+    length, so a learned reward cannot be earned or avoided by ending early (the variable-horizon
+    bias of AIRL-style rewards), and the reward learned for the absorbing state prices the
+    termination: the expert's data never holds it. The ground-truth return is the terminating
+    env's. ``info["absorbing"]`` marks the steps from the one that terminated on.
+
+    :param env: the env to wrap.
+    :param absorbing_obs: an observation no real state has (Ant: zeros, whose orientation quaternion
+        has norm 0, never 1); the env's observation space must contain it.
+    """
+
+    def __init__(self, env: gym.Env, absorbing_obs: np.ndarray) -> None:
+        super().__init__(env)
+        self.absorbing_obs = np.asarray(absorbing_obs, dtype=env.observation_space.dtype)
+        if not env.observation_space.contains(self.absorbing_obs):
+            raise ValueError(f"absorbing_obs {self.absorbing_obs} is not in {env.observation_space}.")
+        self.absorbed = False
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the env and leave the absorbing state."""
+        self.absorbed = False
+        return self.env.reset(**kwargs)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """The env's step until it terminates; from then on the absorbing state, reward 0."""
+        if self.absorbed:
+            return self.absorbing_obs.copy(), 0.0, False, False, {"absorbing": True}
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated:
+            self.absorbed = True
+            return self.absorbing_obs.copy(), reward, False, truncated, {**info, "absorbing": True}
+        return obs, reward, terminated, truncated, info
+
+
 def actuators_by_name(model: mujoco.MjModel, names: Sequence[str]) -> tuple[int, ...]:
     """Indices of the named actuators in ``model``."""
     return tuple(model.actuator(name).id for name in names)
@@ -84,12 +124,25 @@ def make_half_cheetah(disable_thighs: bool, **kwargs: Any) -> gym.Env:
     return DisabledActuators(env, actuators_by_name(env.model, HALF_CHEETAH_DISABLED))
 
 
-def make_ant(disable_hind_legs: bool, **kwargs: Any) -> gym.Env:
-    """Ant-v4; with ``disable_hind_legs`` the hip and ankle actuators of both hind legs are disabled."""
-    env = AntEnv(**kwargs)
-    if not disable_hind_legs:
-        return env
-    return DisabledActuators(env, hind_leg_actuators(env.model))
+def make_ant(disable_hind_legs: bool, absorbing_termination: bool = False, **kwargs: Any) -> gym.Env:
+    """Ant-v4; with ``disable_hind_legs`` the hip and ankle actuators of both hind legs are disabled.
+
+    :param absorbing_termination: the health check's termination becomes an absorbing state
+        (:class:`AbsorbingTermination`, the zero observation) until the time limit: a fixed horizon
+        whose learned reward can still price falling or hopping out of ``healthy_z_range``.
+    :param kwargs: Ant-v4's own (``terminate_when_unhealthy``, ``healthy_z_range``, ...).
+    """
+    if absorbing_termination and not kwargs.get("terminate_when_unhealthy", True):
+        raise ValueError(
+            "absorbing_termination=True absorbs the health check's termination, which "
+            "terminate_when_unhealthy=False switches off; drop one of the two."
+        )
+    env: gym.Env = AntEnv(**kwargs)
+    if disable_hind_legs:
+        env = DisabledActuators(env, hind_leg_actuators(env.model))
+    if absorbing_termination:
+        env = AbsorbingTermination(env, np.zeros(env.observation_space.shape))
+    return env
 
 
 def replay_transitions(env: gym.Env, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:

@@ -113,6 +113,36 @@ def test_disabled_actuators_are_derived_from_the_model(make_env):
     assert _disabled(make_env("OdirlAnt-source-v0")) == _disabled(make_env("OdirlHalfCheetah-source-v0")) == ()
 
 
+@pytest.mark.parametrize("env_id", odirl_envs.PAIRS["OdirlAnt"].ids)
+def test_absorbing_termination_keeps_the_horizon_and_the_return(env_id, make_env):
+    # A healthy range the initial torso height (0.75) is above: the health check fires at the first step.
+    unhealthy = {"healthy_z_range": (0.2, 0.5)}
+    ending, absorbing = make_env(env_id, **unhealthy), make_env(env_id, absorbing_termination=True, **unhealthy)
+    sb3_check_env(absorbing, warn=True)
+    action = np.full(8, 0.5, dtype=np.float32)
+    ending.reset(seed=0)
+    obs, reward, terminated, _, _ = ending.step(action)
+    assert terminated
+    absorbing.reset(seed=0)
+    steps = [absorbing.step(action) for _ in range(ending.spec.max_episode_steps)]
+    assert steps[0][1] == reward and all(step[1] == 0.0 for step in steps[1:])  # the return is the env's
+    assert not any(step[2] for step in steps) and [step[3] for step in steps] == [False] * 999 + [True]
+    assert all(step[4]["absorbing"] for step in steps)
+    np.testing.assert_array_equal(np.stack([step[0] for step in steps]), 0.0)  # one state, no real Ant's
+    assert np.linalg.norm(obs[1:5]) == pytest.approx(1.0)  # a real state's orientation quaternion
+    first, _ = absorbing.reset(seed=1)  # a reset leaves the absorbing state: the env's own step again
+    ending.reset(seed=1)
+    assert np.linalg.norm(first[1:5]) == pytest.approx(1.0)
+    assert absorbing.step(action)[1] == ending.step(action)[1] != 0.0
+    healthy = make_env(env_id, absorbing_termination=True)
+    healthy.reset(seed=0)
+    for _ in range(5):
+        obs, _, terminated, _, info = healthy.step(np.zeros(8, dtype=np.float32))
+        assert not terminated and "absorbing" not in info and np.linalg.norm(obs[1:5]) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="drop one"):
+        gym.make(env_id, absorbing_termination=True, terminate_when_unhealthy=False)
+
+
 def test_hind_leg_detection_follows_the_geometry():
     """Turn the Ant around (mirror its legs along x) and the other two legs become hind legs."""
     ant = gym.make("Ant-v4").unwrapped
