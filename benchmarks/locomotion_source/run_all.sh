@@ -61,6 +61,10 @@ CAND=${3:-imitation_tuned}
 # reward softplus(f - log pi) = -log(1 - D) (policy_reward=softplus), which is positive, so that staying alive pays
 # where imitation's output-normalized f paid for ending the episode (zoo_ppo_ant_terminating: 60-100% of the
 # evaluation episodes terminated), with the return normalization (_retnorm) that scales without moving its sign.
+# Candidate "zoo_ppo_ant_absorbing" (Ant): zoo_ppo_ant with the health check's termination made an absorbing state
+# (env_kwargs absorbing_termination: DAC's absorbing state, the zero observation, reward 0 until the time limit):
+# the fixed horizon AIRL-style rewards need, and a learned reward that can price the hops that end the terminating
+# evaluation's episodes.
 # Candidate "sac": a SAC generator with rl-zoo's SAC settings for HalfCheetah (its hyperparams/sac.yml:
 # SB3's defaults, 256x256, batch 256, lr 3e-4, gamma 0.99, learning_starts 10000; our bundled experts
 # are SAC too), one env; a round is 1,000 steps, then 16 discriminator updates of 512 + 512; the
@@ -140,6 +144,12 @@ case "$PAIR:$CAND" in
     GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
          clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
          "env_kwargs={terminate_when_unhealthy: true}")
+    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
+    ;;
+  Ant:zoo_ppo_ant_absorbing)   # zoo_ppo_ant with the absorbing state instead of no termination at all
+    GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
+         clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
+         "env_kwargs={absorbing_termination: true}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
   Ant:zoo_ppo_ant|Ant:zoo_ppo_ant_logit)   # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
