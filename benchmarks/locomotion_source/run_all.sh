@@ -138,27 +138,23 @@ case "$PAIR:$CAND" in
          "env_kwargs={terminate_when_unhealthy: false}")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
-  Ant:zoo_ppo_ant_terminating|Ant:zoo_ppo_ant_terminating_softplus_retnorm)   # zoo_ppo_ant trained in the registered Ant, which terminates when the torso leaves
-    # healthy_z_range, as the paper's code trained (gym's Ant): with the fixed horizon the Ant policies learn to hop
-    # above z = 1.0 and the terminating evaluation ends those episodes early (docs/results-locomotion.md).
-    GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
-         clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
-         "env_kwargs={terminate_when_unhealthy: true}")
-    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
-    ;;
-  Ant:zoo_ppo_ant_absorbing)   # zoo_ppo_ant with the absorbing state instead of no termination at all
-    GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
-         clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
-         "env_kwargs={absorbing_termination: true}")
-    DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
-    ;;
-  Ant:zoo_ppo_ant|Ant:zoo_ppo_ant_logit)   # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
+  Ant:zoo_ppo_ant|Ant:zoo_ppo_ant_logit|Ant:zoo_ppo_ant_terminating|Ant:zoo_ppo_ant_terminating_softplus_retnorm|Ant:zoo_ppo_ant_absorbing)
+    # rl-zoo's own Ant-v3 PPO (its hyperparams/ppo.yml: SB3's PPO defaults, normalized, 1M steps;
     # 64x64 tanh, lr 3e-4, 2048 samples per round, 10 epochs of 64, gamma 0.99, lambda 0.95) with its 2048
     # samples from 8 envs x 256 steps, log_std_init -1 (its AntBulletEnv's) and a fixed horizon as zoo_ppo_64_fixed,
     # whose HalfCheetah learning rate (2e-5) left PPO on the true reward standing still to 300k.
+    # _terminating: trained in the registered Ant, which terminates when the torso leaves healthy_z_range, as the
+    # paper's code trained (gym's Ant): with the fixed horizon the Ant policies learn to hop above z = 1.0 and the
+    # terminating evaluation ends those episodes early (docs/results-locomotion.md). _absorbing: the health check's
+    # termination made an absorbing state instead of no termination at all.
+    case "$CAND" in
+      *_terminating*) ENV_KWARGS="env_kwargs={terminate_when_unhealthy: true}" ;;
+      *_absorbing) ENV_KWARGS="env_kwargs={absorbing_termination: true}" ;;
+      *) ENV_KWARGS="env_kwargs={terminate_when_unhealthy: false}" ;;
+    esac
     GEN=(n_envs=8 n_steps=256 batch_size=64 n_epochs=10 learning_rate=3.0e-4 gamma=0.99 gae_lambda=0.95
          clip_range=0.2 ent_coef=0.0 vf_coef=0.5 max_grad_norm=0.5 "policy_kwargs=dict(log_std_init=-1)"
-         "env_kwargs={terminate_when_unhealthy: false}")
+         "$ENV_KWARGS")
     DISC=(demo_batch_size=512 n_disc_updates_per_round=16)
     ;;
   Ant:imitation_tuned)

@@ -56,7 +56,7 @@ def as_trained(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for run in runs:
         if run["history"] and all("as_trained" in h for h in run["history"]):
             history = [h["as_trained"] for h in run["history"]]
-            out.append({**run, "history": history, "final": run["final"].get("as_trained", history[-1])})
+            out.append({**run, "history": history, "final": history[-1]})  # a run's final is its last point
     return out
 
 
