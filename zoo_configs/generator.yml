@@ -67,9 +67,14 @@ OdirlHalfCheetah-target-v0: &locomotion
 # Ant (issue #12; tuned on seed 100 in the source, docs/results-locomotion.md): rl-zoo's own Ant-v3
 # PPO (its hyperparams/ppo.yml: SB3's PPO defaults with normalized observations), its 2,048 samples per
 # round from 8 envs x 256 steps, log_std_init -1 (rl-zoo's AntBulletEnv) and gamma 0.99 (rl-zoo's;
-# the paper's code has 0.995), trained with a fixed horizon (AIRL-style rewards are biased under
-# variable horizons; every evaluation runs the registered, terminating Ant). On the true source
-# reward it walks (0.76 of the expert at 1M); with HalfCheetah's generator (lr 2e-5) it stood still to 300k.
+# the paper's code has 0.995). On the true source reward it walks (0.76 of the expert at 1M); with
+# HalfCheetah's generator (lr 2e-5) it stood still to 300k. Trained with the health check's end made an
+# absorbing state (odirl_envs.locomotion.AbsorbingTermination; a fixed 1,000-step horizon, as AIRL-style
+# rewards need, whose learned reward can still price the end), every evaluation in the registered Ant,
+# which terminates. Screened on tuning seeds 100-101 (docs/results-locomotion.md): with the plain fixed
+# horizon (terminate_when_unhealthy: false, the earlier setting) the target policy of seed 100 hops above
+# the health check's z range and loses 58% of its evaluation episodes over 10 points, with the absorbing
+# state 4% (seed 101: 20%); source 0.63 / 0.86 of the expert (fixed horizon, seed 100: 0.91).
 OdirlAnt-target-v0: &ant
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -86,7 +91,7 @@ OdirlAnt-target-v0: &ant
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-1)"
   normalize_policy_features: true   # imitation's NormalizeFeaturesExtractor (RunningNorm)
-  env_kwargs: {terminate_when_unhealthy: false}
+  env_kwargs: {absorbing_termination: true}
 
 # The same generator in the locomotion SOURCES, for AIRL trained where the demonstrations
 # were recorded (the paper's "AIRL on source", and the check that imitation works at all

@@ -3,9 +3,10 @@
 Re-evaluates the saved final models of the Ant runs (5 episodes, the benchmark's evaluation seeds
 10000-10004, deterministic) in the registered env, which terminates when the torso leaves
 healthy_z_range (0.2, 1.0), and in the same env without that termination, the fixed horizon the
-runs were trained with (zoo_configs env_kwargs: terminate_when_unhealthy false). Writes
+runs were trained with (the zoo_configs Ant entries before the absorbing state: env_kwargs
+terminate_when_unhealthy false; the runs now under benchmarks/earlier_settings/). Writes
 hop_terminations.json beside this file. Run from the repo root:
-    .venv/bin/python benchmarks/locomotion_target/hop_terminations.py
+    .venv/bin/python benchmarks/earlier_settings/hop_terminations.py
 """
 
 import json
@@ -19,8 +20,8 @@ from sb3_odirl.benchmark.methods import load_run_model, run_model_path
 from sb3_odirl.benchmark.provenance import provenance
 
 GROUPS = {
-    "OdirlAnt-source-v0": "benchmarks/models/locomotion_source/Ant",
-    "OdirlAnt-target-v0": "benchmarks/models/locomotion_target/Ant",
+    "OdirlAnt-source-v0": "benchmarks/models/earlier_settings/locomotion_source/Ant",
+    "OdirlAnt-target-v0": "benchmarks/models/earlier_settings/locomotion_target/Ant",
 }
 LABELS = ["AIRL", "GAIL", "ODIRL (paper)", "ODIRL (consistent)", "ODIRL (expert_neg)"]
 
