@@ -59,6 +59,34 @@ def test_the_oracle_trains_with_the_settings_env_kwargs(tmp_path, env_kwargs, mo
         assert made == [None] and "as_trained" not in r["final"]
 
 
+def absorbing_share(buffer) -> float:
+    """The share of a classifier buffer's transitions that end in the absorbing (zero) observation."""
+    next_obs = buffer.next_observations[: buffer.size()].reshape(buffer.size(), -1)
+    return float((~next_obs.any(axis=1)).mean())
+
+
+def test_odirl_trains_both_domains_through_the_absorbing_state():
+    # The zoo_configs Ant setting: at std 1 the Ant falls within a few hundred steps, so in 1,024 steps of
+    # each domain (source_ratio 1) some transitions enter the absorbing state; no episode may end before the time limit,
+    # and the DD classifiers must see the absorbing transitions of both domains.
+    settings = {**TINY, "n_steps": 1024, "n_epochs": 1, "policy_kwargs": dict(net_arch=[16], log_std_init=0.0)}
+    model = ODIRL(
+        "MlpPolicy",
+        ANT.target_id,
+        seed=0,
+        n_envs=1,
+        env_kwargs={"absorbing_termination": True},
+        source_ratio=1,  # as many source steps as target steps
+        **settings,
+        **TINY_DD,
+    )
+    model.learn(1024)
+    assert model.dynamics.n_source >= 1024 and model.dynamics.n_target >= 1024
+    source, target = absorbing_share(model.dynamics.source_buffer), absorbing_share(model.dynamics.target_buffer)
+    assert 0.0 < source < 1.0 and 0.0 < target < 1.0
+    assert all(info["l"] == 1000 for info in model.generator.ep_info_buffer)
+
+
 def test_bad_env_kwargs_are_refused():
     with pytest.raises(TypeError, match="env_kwargs must be a dict"):
         AIRL("MlpPolicy", ANT.target_id, env_kwargs=["terminate_when_unhealthy"], **TINY)
