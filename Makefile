@@ -28,12 +28,14 @@ demo: $(STAMP)
 	$(PY) -m sb3_odirl.benchmark.demo
 
 # A subset of the paper's comparison on its maze (python -m sb3_odirl.benchmark OdirlPointMaze runs all
-# of it): the upper reference, AIRL, ODIRL (paper), DYNAIL and ODIRL with the replay DD on seeds 0-1,
-# 12 runs (AIRL in the source too), two at a time, resumable; results in runs/bench/, then the table.
-# Estimated from the committed runs' wall times at about 35-40 min on 2 cores.
-BENCH_METHODS ?= "AIRL (target demonstrations)" AIRL "ODIRL (paper)" DYNAIL "ODIRL (paper, replay DD)"
+# of it): the upper reference, AIRL, ODIRL (paper), DYNAIL, ODIRL with the replay DD and alpha 1 and 10
+# on seeds 0-1, 16 runs (AIRL in the source too), two at a time, resumable; results in runs/bench/, then
+# the tables and the paper's figures (learning curves, g(s) maps, the alpha ablation) in runs/bench/figures/.
+BENCH_METHODS ?= "AIRL (target demonstrations)" AIRL "ODIRL (paper)" DYNAIL "ODIRL (paper, replay DD)" \
+	"ODIRL (paper, alpha 1)" "ODIRL (paper, alpha 10)"
 bench: $(STAMP)
-	$(PY) -m sb3_odirl.benchmark OdirlPointMaze --root runs/bench --seeds 0,1 --methods $(BENCH_METHODS)
+	$(PY) -m sb3_odirl.benchmark OdirlPointMaze --root runs/bench --seeds 0,1 --methods $(BENCH_METHODS) \
+		--figures runs/bench/figures
 
 # Wall time per target step of PPO, AIRL and ODIRL on every pair; writes benchmarks/speed.json.
 bench-speed: $(STAMP)

@@ -155,3 +155,37 @@ def test_a_summary_shows_the_evaluations_so_far_of_a_run_killed_half_way(tmp_pat
     assert load_runs([str(out)]) == []  # tables show finished runs unless asked
     (shown,) = load_runs([str(out)], in_progress=True)
     assert shown["label"] == "AIRL (in progress)" and shown["final"] == history[-1]
+
+
+def test_figures_are_drawn_from_the_runs_and_saved_models_that_are_there(tmp_path):
+    from sb3_odirl import AIRL, ODIRL
+    from sb3_odirl.benchmark.runner import models_dir, write_figures
+
+    env = "OdirlPointMaze-target-v1"
+    tiny = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)
+    history = [{"target_steps": s, "return_mean": -100.0 - s / 100, "reached_rate": 0.0} for s in (100, 200)]
+    saved = {("paper_maze", "AIRL"): AIRL, ("paper_maze_alpha", "ODIRL (paper, alpha 1)"): ODIRL}
+    for folder, label in [
+        ("paper_maze", "AIRL"),
+        ("paper_maze", "GAIL"),
+        ("paper_maze_alpha", "ODIRL (paper, alpha 1)"),
+    ]:
+        (tmp_path / folder).mkdir(exist_ok=True)
+        run = {"label": label, "env_id": env, "seed": 0, "history": history, "final": history[-1]}
+        (tmp_path / folder / f"{label.replace(' ', '_')}_seed0.json").write_text(json.dumps(run))
+        if (folder, label) in saved:
+            model = saved[folder, label]("MlpPolicy", env, seed=0, policy_kwargs=dict(net_arch=[8]), **tiny)
+            path = run_model_path(models_dir(tmp_path, folder), label, 0)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            model.save(path)
+    groups, _, seeds = plan("OdirlPointMaze", ["AIRL", "GAIL", "ODIRL (paper, alpha 1)"], [0])
+    written = write_figures("OdirlPointMaze", groups, tmp_path, tmp_path / "figures", seeds)
+    names = sorted(p.name for p in written)
+    # The source group has no runs here: no figure for it. GAIL has no model: AIRL's map alone.
+    assert names == [
+        "OdirlPointMaze-target-v1_reached_rate.png",
+        "OdirlPointMaze-target-v1_return_mean.png",
+        "OdirlPointMaze-target-v1_reward_maps_seed0.png",
+        "paper_maze_alpha.png",
+    ]
+    assert all(p.stat().st_size > 10_000 for p in written)

@@ -93,6 +93,22 @@ def draw(results: list[dict[str, Any]], path: pathlib.Path) -> None:
     save_figure(fig, path)
 
 
+def saved_result(models: str | os.PathLike, run: dict[str, Any], n_episodes: int = 20) -> dict[str, Any] | None:
+    """:func:`draw`'s panel for a finished benchmark run, or None when its saved model is not there.
+
+    The final evaluation comes from the run's JSON, g(s) and the target trajectories from the model.
+    """
+    from sb3_odirl.benchmark.diagnostics import reward_grid
+    from sb3_odirl.benchmark.evaluation import evaluate
+    from sb3_odirl.benchmark.methods import load_run_model, run_model_path
+
+    if not run_model_path(models, run["label"], run["seed"]).is_file():
+        return None
+    model = load_run_model(models, run["label"], run["seed"], "the reward maps")
+    xy = evaluate(model, run["env_id"], n_episodes).xy
+    return {**run, "xy": xy, "reward_grid": reward_grid(model)}
+
+
 def table(results: list[dict[str, Any]], expert: dict[str, Any]) -> str:
     """The comparison table, with the expert executed in the target."""
     lines = [

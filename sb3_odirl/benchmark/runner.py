@@ -13,7 +13,8 @@ and at the end the results table of every group is printed.
 ``--methods`` and ``--seeds`` narrow the plan (``make bench`` runs a subset that fits in an
 hour); ``--root`` puts the groups elsewhere than ``benchmarks/`` (``make bench``: ``runs/bench``);
 ``--dry-run`` lists the runs left; ``--summary-only`` rewrites the summaries (with the evaluations
-so far of runs killed half-way) and trains nothing. Logs of each run: ``runs/bench_logs/<group>/``.
+so far of runs killed half-way) and trains nothing; ``--figures DIR`` also draws the paper's figures
+from whatever runs are there (:func:`write_figures`). Logs of each run: ``runs/bench_logs/<group>/``.
 """
 
 from __future__ import annotations
@@ -49,6 +50,14 @@ _RETRAINED = ("AIRL (reward re-trained)", "ODIRL (paper, reward re-trained)", "D
 _DD_ESTIMATORS = ("ODIRL (paper, replay DD)", "ODIRL (paper, classifiers+support DD)")
 #: The variants with the replay DD (not the paper's; docs/dd-estimators.md).
 _DD_VARIANTS = ("ODIRL (expert_neg, replay DD)", "ODIRL (consistent, replay DD)")
+
+#: The learning curves' methods (the paper's Fig. 4): the references, the comparison, the source-trained
+#: baselines and the DD-estimator issue's replay DD; the oracle and BC are drawn as levels.
+FIGURE_METHODS = (
+    "PPO (ground truth)", "BC", "AIRL (target demonstrations)", *_COMPARISON, *_TRANSFER, "ODIRL (paper, replay DD)",
+)  # fmt: skip
+#: Whose learned g(s) the reward maps show on the mazes (the paper's Fig. 3: AIRL beside ODIRL).
+REWARD_MAP_METHODS = ("AIRL", "ODIRL (paper)")
 
 #: Per pair: the groups of runs (folders under ``benchmarks/``), and the report seeds.
 PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
@@ -171,6 +180,57 @@ def summarize(pair: str, groups: list[Group], root: pathlib.Path, started: float
         write_summary(out, missing, started, models_dir(root, g.folder) / "checkpoints", env_id)
 
 
+def write_figures(
+    pair: str, groups: list[Group], root: pathlib.Path, out: pathlib.Path, seeds: list[int]
+) -> list[pathlib.Path]:
+    """The paper's figures from the runs under ``root`` (whatever of them is there), as PNGs in ``out``.
+
+    Per env of the pair: the learning curves of :data:`FIGURE_METHODS` (the paper's Fig. 4;
+    return, and on the mazes the reached rate). On the mazes: g(s) of :data:`REWARD_MAP_METHODS`
+    with their target trajectories, seed ``seeds[0]``, from the saved models (Fig. 3). On the
+    paper's maze: the alpha ablation (Fig. 6). Returns the files written.
+    """
+    from sb3_odirl.benchmark import ablation, demo
+    from sb3_odirl.benchmark.figures import draw_curves
+    from sb3_odirl.benchmark.table import ORACLE, load_runs
+
+    maze = "Maze" in pair
+    written = []
+    for env_id in dict.fromkeys(group_env(pair, g) for g in groups):
+        env_groups = [g for g in groups if group_env(pair, g) == env_id]
+        runs = [r for r in load_runs([str(root / g.folder) for g in env_groups]) if r["label"] in FIGURE_METHODS]
+        for metric in ("return_mean", "reached_rate") if maze else ("return_mean",):
+            if any(r["label"] != ORACLE for r in runs):  # more than the dashed level
+                written.append(out / f"{env_id}_{metric}.png")
+                draw_curves(runs, metric, written[-1], f"{env_id}: {metric} over target steps")
+        panels = []
+        for label in REWARD_MAP_METHODS if maze else ():
+            for g in env_groups:
+                run = next(
+                    (r for r in load_runs([str(root / g.folder)]) if (r["label"], r["seed"]) == (label, seeds[0])), None
+                )
+                panel = None if run is None else demo.saved_result(models_dir(root, g.folder), run)
+                if panel is not None:
+                    panels.append(panel)
+        if panels:
+            written.append(out / f"{env_id}_reward_maps_seed{seeds[0]}.png")
+            demo.draw(panels, written[-1])
+    if pair == "OdirlPointMaze":
+        folders = [str(root / f) for f in ("paper_maze", "paper_maze_alpha")]
+        data = ablation.collect(folders, str(root / "models"), seeds, n_episodes=1)
+        if sum(len(d["reached"]) > 0 for d in data.values()) > 1:
+            written.append(out / "paper_maze_alpha.png")
+            ablation.draw(data, written[-1])
+    return written
+
+
+def figures(args: argparse.Namespace, groups: list[Group], root: pathlib.Path, seeds: list[int]) -> None:
+    """``--figures``: write them and say where."""
+    if args.figures:
+        for path in write_figures(args.pair, groups, root, pathlib.Path(args.figures), seeds):
+            print(f"figure: {path}", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line: ``python -m sb3_odirl.benchmark PAIR [--seeds 0,1] [--methods ...] [--workers 2]``."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark", description=__doc__)
@@ -182,6 +242,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="budget per run (default: the YAML's)")
     parser.add_argument("--evals", type=int, default=None, help="evaluations during training (default: the pair's)")
     parser.add_argument("--episodes", type=int, default=None, help="episodes per evaluation (default: the pair's)")
+    parser.add_argument("--figures", default=None, help="also write the paper's figures as PNGs in this folder")
     parser.add_argument("--dry-run", action="store_true", help="list the runs left and stop")
     parser.add_argument(
         "--summary-only",
@@ -206,6 +267,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.summary_only:
         summarize(args.pair, groups, root, time.time())
+        figures(args, groups, root, seeds)
         return
     started = time.time()
     running: list[tuple[Run, subprocess.Popen, float]] = []
@@ -238,6 +300,7 @@ def main(argv: list[str] | None = None) -> None:
     for g in groups:
         print(f"\n== {g.folder}")
         table([str(root / g.folder), "--compact"])
+    figures(args, groups, root, seeds)
     if failed:
         raise SystemExit(f"{len(failed)} runs failed (rerun the same command to retry them): {'; '.join(failed)}")
 
