@@ -182,9 +182,36 @@ def test_results_table_counts_the_seeds_that_reach_the_goal(tmp_path):
     with_dd = [{**run(0, 1.0), "label": "ODIRL (paper)", "dd": dd}, {**run(1, 1.0), "dd": {}}]
     assert dd_rows(with_dd)[2:] == ["| ODIRL (paper) | E | 0: 0.25 / -1.00 / +0.50 / - |"]  # runs without DD left out
 
+    maze_runs = [{**r, "env_id": "OdirlPointMaze-target-v1"} for r in load_runs([str(tmp_path)])]
+    maze_runs[0]["source_steps"] = 5
     assert (
-        compact_rows(load_runs([str(tmp_path)]))[2] == "| AIRL | E | 3 | 2 of 3 | -10.0 (-20.0 to -0.0) |"
-    )  # -10 * 0 is -0.0
+        compact_rows(maze_runs)[2] == "| AIRL | OdirlPointMaze-target-v1 | 3 | 2 of 3 | -10.0 (-20.0 to -0.0) | 0 |"
+    )  # -10 * 0 is -0.0; source steps: the median over seeds
+
+
+def test_locomotion_table_scores_each_seed_against_random_expert_and_oracle():
+    import odirl_envs
+    from sb3_odirl.benchmark.table import compact_rows
+
+    stats = odirl_envs.load_stats("OdirlAnt")
+    random_source, expert_source = stats["random"]["source"]["return_mean"], stats["source"]["return_mean"]
+    expert_target = stats["target"]["return_mean"]
+
+    def run(label, env, seed, ret, **extra):
+        final = {"return_mean": ret, "target_steps": 1000}
+        return {"label": label, "env_id": env, "seed": seed, "history": [final], "final": final, **extra}
+
+    halfway = random_source + 0.5 * (expert_source - random_source)
+    source = [run("AIRL", "OdirlAnt-source-v0", s, r) for s, r in ((0, halfway), (1, expert_source))]
+    assert compact_rows(source)[2].endswith("| 0.75 (0.50 / 1.00) |  | 1,000 |")  # every step is a source step
+    target = [run("PPO (ground truth)", "OdirlAnt-target-v0", 0, expert_target + 100.0)]
+    target += [run("ODIRL (paper)", "OdirlAnt-target-v0", s, expert_target + 50.0, source_steps=10) for s in (0, 1)]
+    row = compact_rows(target)[3]
+    assert row.startswith("| ODIRL (paper) | OdirlAnt-target-v0 | 2 |") and "| 0.50 (0.50 / 0.50) | 10 |" in row
+    import pytest
+
+    with pytest.raises(ValueError, match="one table each"):
+        compact_rows([*target, {**target[0], "final": {"return_mean": 0.0, "reached_rate": 1.0}}])
 
 
 def test_game_diagnostics_record_both_terms_of_the_logit(tmp_path):

@@ -93,10 +93,8 @@ def target_score(ret: float, env_id: str, oracle_returns: list[float]) -> float:
 
 
 def _scores(ret: float, env_id: str, oracle_returns: list[float]) -> str:
-    import odirl_envs
-
     text = f"{normalized_score(ret, env_id):.2f}"
-    if odirl_envs.pair_of(env_id).domain_of(env_id) == "target" and oracle_returns:
+    if _domain(env_id) == "target" and oracle_returns:
         text += f" / {target_score(ret, env_id, oracle_returns):.2f}"
     return text
 
@@ -141,28 +139,77 @@ def rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
     return out
 
 
+def _domain(env_id: str) -> str:
+    """``"source"`` or ``"target"``: which of its pair's domains ``env_id`` is."""
+    import odirl_envs
+
+    return odirl_envs.pair_of(env_id).domain_of(env_id)
+
+
+def source_steps_taken(run: dict[str, Any], runs: list[dict[str, Any]]) -> int | None:
+    """The source steps behind a run: all its steps in a source env, else its counted source steps.
+
+    A reward re-training takes none itself; it counts those of the run whose reward it trains on
+    (found in ``runs``: same env and seed; None when that run is not among them).
+    """
+    from sb3_odirl.benchmark.methods import METHODS
+
+    if _domain(run["env_id"]) == "source":
+        return int(run["final"].get("target_steps", 0))
+    reward_of = METHODS.get(run["label"], ("", {}))[1].get("reward_of")
+    if reward_of is None:
+        return int(run.get("source_steps", 0))
+    key = (run["env_id"], reward_of, run["seed"])
+    return next((source_steps_taken(r, runs) for r in runs if (r["env_id"], r["label"], r["seed"]) == key), None)
+
+
 def compact_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
-    """One short markdown row per (env id, label): seeds, goal count (mazes), final return median and range."""
+    """One short markdown row per (env id, label): the README's tables.
+
+    Mazes: seeds, how many reach the goal, final return median and range, source steps. Without
+    a goal (locomotion): final return median and range, the normalized score (random 0, expert 1)
+    and in a target the target score (expert-in-target 0, oracle 1), each as median and per seed,
+    and the source steps. The runs must all be of one kind (:func:`main` splits them).
+    """
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
         groups[(run["env_id"], run["label"])].append(run)
-    out = [
-        f"| method | env | seeds | final reached ≥ {reached:g} | final return: median (min to max) |",
-        "|---|---|---|---|---|",
-    ]
+    maze = {"reached_rate" in r["final"] for r in runs}
+    if len(maze) > 1:
+        raise ValueError("compact_rows takes mazes or locomotion runs, not both: one table each.")
+    maze = maze.pop() if maze else True
+    if maze:
+        header = (
+            f"| method | env | seeds | final reached ≥ {reached:g} | final return: median (min to max) | source steps |"
+        )
+    else:
+        header = (
+            "| method | env | seeds | final return: median (min to max) | normalized (random 0, expert 1): median "
+            "(per seed) | target score (expert in target 0, oracle 1): median (per seed) | source steps |"
+        )
+    out = [header, "|" + "---|" * header.count(" | ") + "---|"]
     for (env_id, label), group in groups.items():
-        finals = [r["final"] for r in sorted(group, key=lambda r: r["seed"])]
+        group = sorted(group, key=lambda r: r["seed"])
+        finals = [r["final"] for r in group]
         returns = np.array([f["return_mean"] for f in finals])
-        ok = (
-            f"{sum(f['reached_rate'] >= reached for f in finals)} of {len(finals)}"
-            if "reached_rate" in finals[0]
-            else "n/a"
-        )
-        out.append(
-            f"| {label} | {env_id} | {len(finals)} | {ok} | "
-            f"{np.median(returns):.1f} ({returns.min():.1f} to {returns.max():.1f}) |"
-        )
+        cells = [label, env_id, str(len(finals))]
+        if maze:
+            cells.append(f"{sum(f['reached_rate'] >= reached for f in finals)} of {len(finals)}")
+        cells.append(f"{np.median(returns):.1f} ({returns.min():.1f} to {returns.max():.1f})")
+        if not maze:
+            normalized = [normalized_score(x, env_id) for x in returns]
+            cells.append(_median_and_each(normalized))
+            oracle = [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+            in_target = _domain(env_id) == "target" and oracle
+            cells.append(_median_and_each([target_score(x, env_id, oracle) for x in returns]) if in_target else "")
+        steps = [source_steps_taken(r, runs) for r in group]
+        cells.append("?" if None in steps else f"{int(np.median(steps)):,}")
+        out.append("| " + " | ".join(cells) + " |")
     return out
+
+
+def _median_and_each(values: list[float]) -> str:
+    return f"{np.median(values):.2f} ({' / '.join(f'{v:.2f}' for v in values)})"
 
 
 def dd_rows(runs: list[dict[str, Any]]) -> list[str]:
@@ -213,7 +260,13 @@ def main(argv: list[str] | None = None) -> None:
     runs = load_runs(args.folders, args.in_progress)
     if args.as_trained:
         runs = as_trained(runs)
-    print("\n".join(dd_rows(runs) if args.dd else (compact_rows if args.compact else rows)(runs, args.reached)))
+    if args.dd:
+        print("\n".join(dd_rows(runs)))
+    elif args.compact:  # one table per kind: mazes (goal counts) and locomotion (normalized scores)
+        kinds = [[r for r in runs if ("reached_rate" in r["final"]) is maze] for maze in (True, False)]
+        print("\n\n".join("\n".join(compact_rows(k, args.reached)) for k in kinds if k))
+    else:
+        print("\n".join(rows(runs, args.reached)))
 
 
 if __name__ == "__main__":
