@@ -137,7 +137,7 @@ def load_demonstrations(
     """Demonstrations as imitation trajectories, and how to find them again (for ``save``).
 
     :param n_episodes: with ``demonstrations=None``, the pair's bundled episodes cut or topped up to
-        this many (:func:`~sb3_odirl.demonstrations.expert_demonstrations`); None: the bundle as it is.
+        this many (:func:`~sb3_odirl.experts.demonstrations.expert_demonstrations`); None: the bundle as it is.
     """
     if n_episodes is not None and demonstrations is not None:
         raise ValueError(
@@ -149,7 +149,7 @@ def load_demonstrations(
             raise ValueError("No demonstrations given and the env is not a registered pair; pass `demonstrations=`.")
         pair = odirl_envs.pair_of(env_id)
         if n_episodes is not None:
-            from sb3_odirl.demonstrations import expert_demonstrations
+            from sb3_odirl.experts.demonstrations import expert_demonstrations
 
             return expert_demonstrations(pair.name, n_episodes), f"bundled:{pair.name}"
         return odirl_envs.load_demonstrations(pair.name), f"bundled:{pair.name}"
@@ -206,7 +206,7 @@ class AdversarialAlgorithm:
     :param demonstration_episodes: with ``demonstrations=None``, how many of the pair's expert episodes
         to learn from: fewer than the bundle holds takes its first ones, more tops it up with new
         episodes of the bundled expert, generated once and cached
-        (:func:`~sb3_odirl.demonstrations.expert_demonstrations`; the paper's code used 1,000
+        (:func:`~sb3_odirl.experts.demonstrations.expert_demonstrations`; the paper's code used 1,000
         locomotion episodes). None: the bundle as it is.
     :param generator_class: the SB3 algorithm of the generator (PPO by default), or its name in
         ``stable_baselines3`` (``"SAC"``: the YAML and ``--set`` form). An off-policy one

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from sb3_odirl.zoo import register
+from sb3_odirl.zoo.integration import register
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from sb3_odirl.zoo import ConfigError, register, zoo_argv
+from sb3_odirl.zoo.integration import ConfigError, register, zoo_argv
 
 
 def main(argv: list[str] | None = None) -> None:

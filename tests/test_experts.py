@@ -12,8 +12,9 @@ from conftest import PAIR_NAMES
 
 import odirl_envs
 from odirl_envs import bundled
-from sb3_odirl import demonstrations
-from sb3_odirl.experts import latest_checkpoint, main, train_expert, training_facts
+from sb3_odirl.experts import demonstrations
+from sb3_odirl.experts.cli import main
+from sb3_odirl.experts.training import latest_checkpoint, train_expert, training_facts
 
 TINY_SAC = {
     "policy": "MlpPolicy",
@@ -188,7 +189,7 @@ def test_bundled_expert_reproduces_its_source_return(name):
 def test_the_recorded_random_baseline_is_what_the_seeded_random_policy_gets():
     import gymnasium as gym
 
-    from sb3_odirl.demonstrations import UniformRandomPolicy, run_expert
+    from sb3_odirl.experts.demonstrations import UniformRandomPolicy, run_expert
 
     pair = odirl_envs.PAIRS["OdirlPointMaze"]
     stats = odirl_envs.load_stats(pair.name)["random"]

@@ -138,7 +138,7 @@ def test_installed_wheel_makes_envs_loads_demonstrations_and_trains_outside_the_
         env.close()
         import odirl_envs, sb3_odirl
         from odirl_envs.bundled import load_demonstrations, load_stats
-        from sb3_odirl.zoo_config import config_dir
+        from sb3_odirl.zoo.config import config_dir
         demos = load_demonstrations("OdirlAnt")
         print(json.dumps({
             "files": [sb3_odirl.__file__, odirl_envs.__file__, str(config_dir())],
@@ -179,7 +179,7 @@ def test_installed_wheel_makes_envs_loads_demonstrations_and_trains_outside_the_
 
 def test_configs_are_the_checkouts_zoo_configs_folder() -> None:
     """In the development install, the package's configs are the top-level folder a developer edits."""
-    from sb3_odirl.zoo_config import config_dir, config_path
+    from sb3_odirl.zoo.config import config_dir, config_path
 
     assert config_dir().resolve() == (ROOT / "zoo_configs").resolve()
     assert config_path("odirl").is_file()

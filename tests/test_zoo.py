@@ -12,7 +12,7 @@ import pytest
 import torch as th
 import yaml
 
-from sb3_odirl.zoo import ConfigError, constructor_params, resolved_config, zoo_argv
+from sb3_odirl.zoo.integration import ConfigError, constructor_params, resolved_config, zoo_argv
 
 MAZE = "OdirlPointMazeHardExploration-target-v0"
 #: Tiny overrides through rl-zoo's own -params flag.
@@ -53,7 +53,7 @@ def test_zoo_train_then_enjoy_then_continue(algo, tmp_path):
     out = zoo_enjoy(algo, logs, "--deterministic")
     assert "Mean reward" in out
     zoo_train(algo, "-n", "256", "--log-folder", str(logs), "-i", str(run / f"{MAZE}.zip"), "-params", *params)
-    from sb3_odirl.zoo import OUR_ALGOS
+    from sb3_odirl.zoo.integration import OUR_ALGOS
 
     continued = OUR_ALGOS[algo].load(logs / algo / f"{MAZE}_2" / f"{MAZE}.zip")
     assert continued.num_timesteps == 768
@@ -110,7 +110,7 @@ def test_yaml_errors_name_the_key_and_the_file(tmp_path):
 
 def test_every_shipped_config_entry_is_valid():
     """Every method's entry resolves, and every method on an env id trains the same generator."""
-    from sb3_odirl.zoo_config import load_hyperparams
+    from sb3_odirl.zoo.config import load_hyperparams
 
     for env_id in ("OdirlPointMazeHardExploration-target-v0", "OdirlHalfCheetah-target-v0", "OdirlAnt-target-v0"):
         generator = load_hyperparams("generator", env_id, evaluate=False)
@@ -159,7 +159,7 @@ def test_zoo_yaml_key_selects_the_dd_estimator(tmp_path):
 
 
 def test_string_expressions_are_evaluated_as_rl_zoo_does():
-    from sb3_odirl.zoo_config import evaluate_expressions
+    from sb3_odirl.zoo.config import evaluate_expressions
 
     params = evaluate_expressions({"policy_kwargs": "dict(activation_fn=nn.ReLU, net_arch=[8])", "gamma": 0.9})
     assert params == {"policy_kwargs": {"activation_fn": th.nn.ReLU, "net_arch": [8]}, "gamma": 0.9}
@@ -168,7 +168,7 @@ def test_string_expressions_are_evaluated_as_rl_zoo_does():
 
 
 def test_set_overrides_read_as_a_yaml_files_values():
-    from sb3_odirl.zoo_config import evaluate_expressions, parse_overrides
+    from sb3_odirl.zoo.config import evaluate_expressions, parse_overrides
 
     items = ["n_steps=64", "gamma=0.98", "normalize_reward_output=true", "policy_kwargs=dict(net_arch=[8, 8])"]
     overrides = parse_overrides([*items, "env_kwargs={terminate_when_unhealthy: false}"])

@@ -24,7 +24,7 @@ from typing import Any
 
 from sb3_odirl.benchmark.methods import ENV_ID, METHODS, checkpoint_for, train_and_evaluate
 from sb3_odirl.benchmark.provenance import provenance
-from sb3_odirl.zoo_config import parse_overrides
+from sb3_odirl.zoo.config import parse_overrides
 
 
 def run_file(out: pathlib.Path, label: str, seed: int) -> pathlib.Path:

@@ -79,7 +79,7 @@ def maze_landmark_rewards(model: Any) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     """Command line; see the module docstring."""
     from sb3_odirl import AIRL, GAIL, ODIRL
-    from sb3_odirl.zoo_config import evaluate_expressions, model_kwargs, parse_overrides
+    from sb3_odirl.zoo.config import evaluate_expressions, model_kwargs, parse_overrides
 
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.game", description=__doc__)
     parser.add_argument("--env", default="OdirlPointMaze-source-v1")

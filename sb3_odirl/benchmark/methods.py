@@ -127,7 +127,7 @@ def train_and_evaluate(
     from sb3_odirl.benchmark.evaluation import evaluate
     from sb3_odirl.reward_env import learned_reward_env
     from sb3_odirl.transfer import AIRLOnSource
-    from sb3_odirl.zoo_config import evaluate_expressions, model_kwargs
+    from sb3_odirl.zoo.config import evaluate_expressions, model_kwargs
 
     th.set_num_threads(1)
     algo, method_overrides = METHODS[label]

@@ -40,7 +40,7 @@ from sb3_odirl import AIRL, ODIRL
 from sb3_odirl.adversarial import GENERATOR_ARGS
 from sb3_odirl.benchmark.provenance import provenance
 from sb3_odirl.dynamics import DynamicsDifference
-from sb3_odirl.zoo_config import config_path, evaluate_expressions, model_kwargs, parse_overrides
+from sb3_odirl.zoo.config import config_path, evaluate_expressions, model_kwargs, parse_overrides
 
 
 class Timers:

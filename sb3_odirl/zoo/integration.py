@@ -22,7 +22,7 @@ from stable_baselines3 import PPO
 from sb3_odirl.baselines import AIRL, GAIL
 from sb3_odirl.dynail import DYNAIL
 from sb3_odirl.odirl import CORRECTIONS, ODIRL
-from sb3_odirl.zoo_config import INHERIT_KEY, config_path, load_hyperparams
+from sb3_odirl.zoo.config import INHERIT_KEY, config_path, load_hyperparams
 
 #: Our algorithms, by zoo name.
 OUR_ALGOS: dict[str, type] = {"odirl": ODIRL, "airl": AIRL, "gail": GAIL, "dynail": DYNAIL}

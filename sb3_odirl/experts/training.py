@@ -10,7 +10,6 @@ an interruption and it resumes from the latest checkpoint.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import pathlib
@@ -27,8 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
 
 import odirl_envs
-from sb3_odirl import demonstrations
-from sb3_odirl.zoo_config import load_hyperparams, split_run_keys
+from sb3_odirl.zoo.config import load_hyperparams, split_run_keys
 
 DEFAULT_LOG_FOLDER = pathlib.Path("runs/experts")
 #: Demonstration episodes bundled per pair (within the repo's 30 MB budget for all bundles).
@@ -195,88 +193,3 @@ def training_facts(folder: pathlib.Path, model_file: pathlib.Path) -> dict[str, 
         facts["selection_eval_return"] = float(means[best])
         facts["selection_eval_episodes"] = int(data["results"].shape[1])
     return facts
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``python -m sb3_odirl.experts {train,bundle,evaluate,random} PAIR``."""
-    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.experts", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("train", help="train or resume a SAC expert in the source domain of PAIR")
-    p.add_argument("pair", help=f"one of {', '.join(odirl_envs.PAIRS)}")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("-n", "--n-timesteps", type=int, default=None)
-    p.add_argument("--log-folder", default=str(DEFAULT_LOG_FOLDER))
-    p.add_argument("--eval-freq", type=int, default=10_000)
-    p.add_argument("--eval-episodes", type=int, default=10)
-    p.add_argument("--save-freq", type=int, default=20_000)
-    p.add_argument("--conf-file", default=None)
-    p.add_argument("-P", "--progress", action="store_true")
-    b = sub.add_parser("bundle", help="write PAIR's bundled expert, demonstrations and stats from a trained run")
-    b.add_argument("pair")
-    b.add_argument("--seed", type=int, default=0, help="seed of the training run to take the expert from")
-    b.add_argument("--log-folder", default=str(DEFAULT_LOG_FOLDER))
-    b.add_argument("--model", default="best_model.zip", help="file in the run folder (best_model.zip: best evaluation)")
-    b.add_argument("--episodes", type=int, default=None, help=f"demonstration episodes (default {DEMO_EPISODES})")
-    b.add_argument("--rollout-seed", type=int, default=1000)
-    e = sub.add_parser("evaluate", help="print the bundled experts' source and target figures")
-    e.add_argument("pairs", nargs="*", help="default: every pair with a bundle")
-    e.add_argument("--fresh", type=int, default=0, help="also re-run the bundled expert for this many episodes")
-    r = sub.add_parser("random", help="record a uniform-random policy's returns in PAIR's stats (normalized scores' 0)")
-    r.add_argument("pairs", nargs="+")
-    r.add_argument("--episodes", type=int, default=10)
-    r.add_argument("--seed", type=int, default=2000)
-    args = parser.parse_args(argv)
-    if args.command == "random":
-        for name in args.pairs:
-            baseline = demonstrations.add_random_baseline(odirl_envs.pair_of(name).name, args.episodes, args.seed)
-            print(name, {d: round(baseline[d]["return_mean"], 1) for d in ("source", "target")})
-    elif args.command == "train":
-        folder = train_expert(
-            args.pair,
-            seed=args.seed,
-            total_timesteps=args.n_timesteps,
-            log_folder=args.log_folder,
-            eval_freq=args.eval_freq,
-            n_eval_episodes=args.eval_episodes,
-            save_freq=args.save_freq,
-            progress_bar=args.progress,
-            config=args.conf_file,
-        )
-        print(folder)
-    elif args.command == "bundle" and odirl_envs.pair_of(args.pair).name == SCRIPTED_PAIR:
-        stats = demonstrations.bundle_scripted_maze(
-            args.episodes or DEMO_EPISODES[SCRIPTED_PAIR], seed=args.rollout_seed
-        )
-        print(demonstrations.format_stats([stats]))
-    elif args.command == "bundle":
-        pair = odirl_envs.pair_of(args.pair)
-        folder = run_dir(pair.name, args.seed, args.log_folder)
-        model_file = folder / args.model
-        if not model_file.is_file():
-            parser.error(f"{model_file} does not exist; train first: python -m sb3_odirl.experts train {pair.name}")
-        episodes = args.episodes or DEMO_EPISODES[pair.name]
-        stats = demonstrations.bundle(
-            pair.name, model_file, episodes, args.rollout_seed, expert_info=training_facts(folder, model_file)
-        )
-        print(demonstrations.format_stats([stats]))
-    elif args.command == "evaluate":
-        names = [odirl_envs.pair_of(p).name for p in args.pairs] or [
-            p for p in odirl_envs.PAIRS if (odirl_envs.bundled.data_dir(p) / odirl_envs.bundled.STATS_FILE).is_file()
-        ]
-        if not names:
-            parser.error("no pair has a bundle yet; run `python -m sb3_odirl.experts bundle PAIR`")
-        print("Bundled (from stats.json):")
-        print(demonstrations.format_stats([odirl_envs.load_stats(n) for n in names]))
-        if args.fresh:
-            fresh = []
-            for n in names:
-                expert, pair = odirl_envs.load_expert(n), odirl_envs.PAIRS[n]
-                source = demonstrations.run_expert(expert, pair.source_id, args.fresh, seed=0)
-                target = demonstrations.run_expert(expert, pair.target_id, args.fresh, seed=0)
-                fresh.append({"pair": n, "source": source.stats(), "target": target.stats()})
-            print(f"\nFresh evaluation ({args.fresh} episodes each, rollout seed 0):")
-            print(demonstrations.format_stats(fresh))
-
-
-if __name__ == "__main__":
-    main()
