@@ -103,9 +103,12 @@ class ODIRLTrainer(AIRL):
     :param dd_clip: clip of DD for the variants.
     :param source_ratio: target steps per source step (the paper's ``r``).
     :param source_budget: cap on source steps; None for none.
-    :param classifier_updates_per_round: classifier gradient steps after each generator round.
-        The paper's code takes 100 per 10,000-step iteration, one per 100 target steps: 20 for
-        the 2048-step rounds of PPO's default (``n_steps * n_envs``).
+    :param classifier_updates_per_round: classifier gradient steps after each generator round
+        (ignored when ``classifier_update_interval`` is given).
+    :param classifier_update_interval: instead, one classifier step per this many target steps:
+        after a round, the steps due (``num_timesteps // interval``) not yet taken. The paper's
+        code trains ``epoch_cla`` steps per ``rollout_length`` target steps: its locomotion runs
+        (its README: ``--rollout_length 50000 --epoch_cla 1``) one per 50,000.
     :param dd_warmup_source: DD stays off until the source buffer holds this many transitions.
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param dd_log_samples: expert transitions on which DD and its support are logged each round.
@@ -136,6 +139,7 @@ class ODIRLTrainer(AIRL):
         source_ratio: float = 30,
         source_budget: int | None = None,
         classifier_updates_per_round: int = 20,
+        classifier_update_interval: int | None = None,
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         dd_log_samples: int = 1024,
@@ -153,6 +157,7 @@ class ODIRLTrainer(AIRL):
             classifier_updates_per_round,
             dd_warmup_source,
             dd_warmup_updates,
+            classifier_update_interval,
         )
         check_number("dd_log_samples", dd_log_samples, low=1, integer=True)
         super().__init__(
@@ -166,6 +171,7 @@ class ODIRLTrainer(AIRL):
         self.dynamics = dynamics
         self.alpha, self.correction, self.dd_clip = alpha, correction, dd_clip
         self.classifier_updates_per_round = classifier_updates_per_round
+        self.classifier_update_interval = classifier_update_interval
         self.dd_warmup_source, self.dd_warmup_updates = dd_warmup_source, dd_warmup_updates
         self.dd_estimator, self.target_replay = dd_estimator, target_replay
         #: Whether the classifiers estimate any DD the discriminator uses (not so for "replay" on expert samples only).
@@ -196,11 +202,18 @@ class ODIRLTrainer(AIRL):
         super().train_gen(total_timesteps, learn_kwargs)
         self.train_classifiers()
 
+    def classifier_updates_due(self) -> int:
+        """The classifier steps of this round: the fixed number per round, or those the interval has made due."""
+        if self.classifier_update_interval is None:
+            return self.classifier_updates_per_round
+        return max(0, self.gen_algo.num_timesteps // self.classifier_update_interval - self.dynamics.n_updates)
+
     def train_classifiers(self) -> dict[str, float]:
         """Train q_SA and q_SAS on B_source vs B_target; log them and DD on expert data."""
         stats: dict[str, float] = {}
-        if self.dynamics.n_source > 0 and self.classifier_updates_per_round > 0:
-            stats = self.dynamics.train(self.classifier_updates_per_round)
+        n_updates = self.classifier_updates_due()
+        if self.dynamics.n_source > 0 and n_updates > 0:
+            stats = self.dynamics.train(n_updates)
         for key, value in stats.items():
             self.logger.record(f"classifier/{key}", value)
         self.logger.record("source/steps", self.source_callback.n_source_steps)
@@ -343,7 +356,11 @@ class ODIRL(AIRLFacade):
     :param source_ratio: target steps per source step; default the pair's (the paper's r).
     :param source_budget: cap on source steps; None for none.
     :param classifier_updates_per_round: classifier updates after each generator round
-        (the paper's code: one per 100 target steps, so 20 for 2048-step rounds).
+        (one per 100 target steps for 2048-step rounds: 20).
+    :param classifier_update_interval: instead, one classifier update per this many target
+        steps (the paper's code's locomotion runs: 50,000, its ``rollout_length / epoch_cla``);
+        None: ``classifier_updates_per_round``. Needs ``dd_warmup_updates >= 1`` with
+        ``alpha > 0`` (DD is read only from trained classifiers).
     :param dd_warmup_source: DD stays off until the source buffer holds this many transitions...
     :param dd_warmup_updates: ... and the classifiers have had this many updates.
     :param classifier_kwargs: passed to :class:`~sb3_odirl.dynamics.DynamicsDifference`
@@ -387,6 +404,7 @@ class ODIRL(AIRLFacade):
         source_ratio: float | None = None,
         source_budget: int | None = None,
         classifier_updates_per_round: int = 20,
+        classifier_update_interval: int | None = None,
         dd_warmup_source: int = 256,
         dd_warmup_updates: int = 100,
         classifier_kwargs: dict[str, Any] | None = None,
@@ -413,6 +431,7 @@ class ODIRL(AIRLFacade):
             classifier_updates_per_round,
             dd_warmup_source,
             dd_warmup_updates,
+            classifier_update_interval,
         )
         self.odirl_kwargs = dict(
             alpha=alpha,
@@ -420,6 +439,7 @@ class ODIRL(AIRLFacade):
             dd_clip=dd_clip,
             source_budget=source_budget,
             classifier_updates_per_round=classifier_updates_per_round,
+            classifier_update_interval=classifier_update_interval,
             dd_warmup_source=dd_warmup_source,
             dd_warmup_updates=dd_warmup_updates,
             dd_estimator=dd_estimator,
@@ -451,6 +471,7 @@ class ODIRL(AIRLFacade):
             source_budget=self.odirl_kwargs["source_budget"],
             dd_warmup_source=self.odirl_kwargs["dd_warmup_source"],
             classifier_updates_per_round=self.odirl_kwargs["classifier_updates_per_round"],
+            classifier_update_interval=self.odirl_kwargs["classifier_update_interval"],
         )
         for space in ("observation_space", "action_space"):
             s, t = getattr(self.source_env, space), getattr(self.env, space)

@@ -196,6 +196,7 @@ def validate_odirl_args(
     classifier_updates_per_round: int,
     dd_warmup_source: int = 0,
     dd_warmup_updates: int = 0,
+    classifier_update_interval: int | None = None,
 ) -> None:
     """Raise a clear error for an ODIRL setting out of its range."""
     from sb3_odirl.odirl import CORRECTIONS
@@ -209,7 +210,22 @@ def validate_odirl_args(
     check_number("classifier_updates_per_round", classifier_updates_per_round, low=0, integer=True)
     check_number("dd_warmup_source", dd_warmup_source, low=0, integer=True)
     check_number("dd_warmup_updates", dd_warmup_updates, low=0, integer=True)
-    if classifier_updates_per_round == 0 and dd_warmup_updates == 0 and alpha > 0:
+    check_number(
+        "classifier_update_interval", classifier_update_interval, low=1, integer=True, optional=True,
+        hint="target steps per classifier update; the paper's locomotion runs: 50000",
+    )  # fmt: skip
+    if classifier_update_interval is not None and dd_warmup_updates == 0 and alpha > 0:
+        raise ValueError(
+            f"classifier_update_interval={classifier_update_interval} with dd_warmup_updates=0 would read DD from "
+            "untrained classifiers until the first interval has passed; use dd_warmup_updates >= 1 (DD from the "
+            "first update on, as in the paper's code) or alpha=0 (plain AIRL)."
+        )
+    if (
+        classifier_updates_per_round == 0
+        and dd_warmup_updates == 0
+        and alpha > 0
+        and classifier_update_interval is None
+    ):
         raise ValueError(
             "classifier_updates_per_round=0 with dd_warmup_updates=0 would turn DD on with untrained classifiers; "
             "train them (classifier_updates_per_round >= 1) or use alpha=0 (plain AIRL)."
@@ -410,6 +426,7 @@ def warn_if_degenerate(
     source_budget: int | None,
     dd_warmup_source: int,
     classifier_updates_per_round: int,
+    classifier_update_interval: int | None = None,
 ) -> None:
     """Warn (:class:`DegenerateSettingWarning`) where an ODIRL setting makes the run AIRL or close to it."""
 
@@ -432,7 +449,7 @@ def warn_if_degenerate(
             f"source_budget={source_budget}: {why}, so DD never turns on and the run is exactly AIRL "
             "(as alpha=0), plus the cost of ODIRL's bookkeeping. Raise source_budget (or None), or use AIRL."
         )
-    if alpha > 0 and classifier_updates_per_round == 0:
+    if alpha > 0 and classifier_updates_per_round == 0 and classifier_update_interval is None:
         warn(
             "classifier_updates_per_round=0: the domain classifiers never train, so DD never turns on and the "
             "run is exactly AIRL (as alpha=0). Use classifier_updates_per_round >= 1, or AIRL."

@@ -165,6 +165,27 @@ def test_dd_stays_off_during_warm_up(maze_demos):
     assert not e.any() and not g.any()
 
 
+def test_classifier_update_interval_trains_one_step_per_interval_of_target_steps(maze_demos, tmp_path):
+    interval = dict(TINY_DD, classifier_update_interval=600)  # rounds of 256 target steps
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, **TINY, **interval)
+    dd_active = []
+    train_classifiers = model.trainer.train_classifiers
+    model.trainer.train_classifiers = lambda: (train_classifiers(), dd_active.append(model.trainer.dd_active))[0]
+    updates = []
+    for _ in range(5):
+        model.learn(256)
+        updates.append(model.dynamics.n_updates)
+    assert updates == [0, 0, 1, 1, 2]  # 1280 // 600 after five rounds; classifier_updates_per_round=5 ignored
+    assert dd_active == [False, False, True, True, True]  # DD only from trained classifiers (dd_warmup_updates=1)
+    model.save(tmp_path / "m.zip")
+    loaded = ODIRL.load(tmp_path / "m.zip", env=MAZE)
+    assert loaded.trainer.classifier_update_interval == 600 and loaded.dynamics.n_updates == 2
+    with pytest.raises(ValueError, match="dd_warmup_updates >= 1"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, **TINY, **{**interval, "dd_warmup_updates": 0})
+    with pytest.raises(ValueError, match="classifier_update_interval must be >= 1"):
+        ODIRL("MlpPolicy", MAZE, maze_demos, **TINY, **{**interval, "classifier_update_interval": 0})
+
+
 def test_source_steps_follow_the_ratio_and_respect_the_budget(maze_demos):
     model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, source_ratio=7, **TINY, **TINY_DD)
     for rounds in (1, 2, 3):
