@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -146,11 +147,13 @@ def test_compare_runs_any_pair_and_refuses_the_maze_only_diagnostic(tmp_path):
     from sb3_odirl.benchmark.compare import main as compare_main
 
     out = tmp_path / "cheetah"
-    argv = ["--env", "OdirlHalfCheetah-target-v0", "--seeds", "0", "--methods", "GAIL", "ODIRL (paper)"]
-    argv += ["-n", "512", "--evals", "1", "--episodes", "1", "--out", str(out), "--models", str(tmp_path / "m")]
-    argv += ["--set", "n_steps=64", "n_envs=4", "demo_batch_size=128", "batch_size=64", "n_epochs=1"]
-    compare_main(argv)
-    runs = {r["label"]: r for r in json.loads((out / "summary.json").read_text())["runs"]}
+    argv = ["--env", "OdirlHalfCheetah-target-v0", "--seeds", "0", "-n", "512", "--evals", "1", "--episodes", "1"]
+    argv += ["--out", str(out), "--models", str(tmp_path / "m")]
+    tiny = ["--set", "n_steps=64", "n_envs=4", "demo_batch_size=128", "batch_size=64", "n_epochs=1"]
+    compare_main([*argv, "--methods", "GAIL", *tiny])
+    # The locomotion entries train the classifiers once per 50,000 target steps (the paper's code); here per 256.
+    compare_main([*argv, "--methods", "ODIRL (paper)", *tiny, "classifier_update_interval=256"])
+    runs = {r["label"]: r for r in map(json.loads, map(pathlib.Path.read_text, out.glob("*_seed0.json")))}
     assert set(runs) == {"GAIL", "ODIRL (paper)"}
     for r in runs.values():
         assert r["env_id"] == "OdirlHalfCheetah-target-v0" and r["final"]["target_steps"] == 512

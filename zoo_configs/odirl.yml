@@ -7,10 +7,10 @@ OdirlPointMaze-target-v1:
   alpha: 100.0                        # the paper's code
   correction: paper                   # Eq. (discriminator2)
   source_ratio: 30                    # the paper's r for PointMaze
-  # One classifier step per 102 target steps: the paper's class default (100 per 10,000-step
-  # rollout_length); its maze run command (README: --rollout_length 2000, epoch_cla 100) takes one
-  # per 20, which is classifier_update_interval: 20 (docs/design-notes.md).
-  classifier_updates_per_round: 20
+  # The paper's maze run command (its README: --rollout_length 2000, epoch_cla at its default 100):
+  # one classifier step per 20 target steps, about 102 per 2,048-step round. (Until 2026-12-17: 20 per
+  # round, a fifth of it; those runs: benchmarks/earlier_settings/classifiers_20_per_round/.)
+  classifier_update_interval: 20
   dd_warmup_source: 256
   dd_warmup_updates: 100
   classifier_kwargs: {hidden_sizes: [256, 256], learning_rate: !!float 3e-4, input_noise: 0.0, batch_size: 64}
@@ -20,8 +20,7 @@ OdirlPointMazeHardExploration-target-v0:
   alpha: 100.0                        # the paper's code
   correction: paper                   # Eq. (discriminator2); see README for the variants
   source_ratio: 30                    # the paper's r for PointMaze
-  # As OdirlPointMaze-target-v1: one classifier step per 102 target steps (the paper's maze command: 20).
-  classifier_updates_per_round: 20
+  classifier_update_interval: 20      # as OdirlPointMaze-target-v1: the paper's maze command
   dd_warmup_source: 256
   dd_warmup_updates: 100
   classifier_kwargs: {hidden_sizes: [256, 256], learning_rate: !!float 3e-4, input_noise: 0.0, batch_size: 64}
