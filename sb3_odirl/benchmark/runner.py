@@ -204,11 +204,10 @@ def write_figures(
                 written.append(out / f"{env_id}_{metric}.png")
                 draw_curves(runs, metric, written[-1], f"{env_id}: {metric} over target steps")
         panels = []
-        for label in REWARD_MAP_METHODS if maze else ():
-            for g in env_groups:
-                run = next(
-                    (r for r in load_runs([str(root / g.folder)]) if (r["label"], r["seed"]) == (label, seeds[0])), None
-                )
+        for g in env_groups if maze else ():  # each group's runs read once; its models are in its own folder
+            wanted = {(r["label"], r["seed"]): r for r in load_runs([str(root / g.folder)])}
+            for label in REWARD_MAP_METHODS:
+                run = wanted.get((label, seeds[0]))
                 panel = None if run is None else demo.saved_result(models_dir(root, g.folder), run)
                 if panel is not None:
                     panels.append(panel)
