@@ -269,3 +269,30 @@ def test_as_trained_scores_the_evaluations_in_the_env_as_trained():
     (run,) = as_trained([fixed, older])  # the run made before the diagnostic is left out
     assert [h["return_mean"] for h in run["history"]] == [900.0, 1200.0] and run["final"]["return_mean"] == 1200.0
     assert fixed["final"]["return_mean"] == 100.0  # the registered env's scores are not overwritten
+
+
+def test_overview_table_has_one_row_per_method_and_one_column_per_pair():
+    import odirl_envs
+    from sb3_odirl.benchmark.table import overview_rows
+
+    ant = odirl_envs.load_stats("OdirlAnt")
+    expert_target = ant["target"]["return_mean"]
+
+    def run(label, env, seed, ret, **final):
+        final = {"return_mean": ret, **final}
+        return {"label": label, "env_id": env, "seed": seed, "history": [final], "final": final}
+
+    runs = [run("PPO (ground truth)", "OdirlAnt-target-v0", 0, expert_target + 100.0)]
+    runs += [run("AIRL", "OdirlAnt-target-v0", s, expert_target + 50.0 * s) for s in (1, 0)]
+    runs += [run("AIRL", "OdirlPointMaze-target-v1", s, -10.0, reached_rate=r) for s, r in ((0, 1.0), (1, 0.5))]
+    runs += [run("AIRL", "OdirlAnt-source-v0", 0, ant["source"]["return_mean"])]
+    table = overview_rows(runs)
+    assert table[0].startswith("| method | OdirlPointMaze: seeds at the goal") and "OdirlAnt: score" in table[0]
+    assert "OdirlHalfCheetah" not in table[0]  # a pair without runs has no column
+    assert table[2] == "| AIRL | 1 of 2; -10.0 | 0.25 (0.00 / 0.50); 1,037 |"  # seeds in order; oracle = 1
+    assert table[3].startswith("| PPO (ground truth) |  | 1.00 (1.00)")  # not run on the maze: empty cell
+    assert table[4] == "| AIRL, in the source |  | 1.00 (1.00); 2,914 |"  # normalized: the expert is 1
+    assert (
+        table[5].startswith("| the source expert, executed in the target | never reaches; ")
+        and "0.00; 1,012" in table[5]
+    )

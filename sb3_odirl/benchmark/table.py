@@ -208,6 +208,61 @@ def compact_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
     return out
 
 
+def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
+    """One row per method and one column per pair: the README's single results table.
+
+    A target row's cell: on a maze, how many seeds reach the goal at the final evaluation and the
+    median final return; on locomotion, the target score's median and per seed (expert-in-target 0,
+    oracle 1) and the median final return. A source row (the references that show the setup can
+    imitate) gives on locomotion the normalized score (random 0, expert 1) instead. The last row is
+    the source expert executed in each target (the bundle's stats). Empty cell: not run on that pair.
+    """
+    import odirl_envs
+
+    pairs = [name for name in odirl_envs.PAIRS if any(odirl_envs.pair_of(r["env_id"]).name == name for r in runs)]
+    groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for run in runs:
+        groups[(run["label"], _domain(run["env_id"]))][odirl_envs.pair_of(run["env_id"]).name].append(run)
+    from sb3_odirl.benchmark.methods import METHODS
+
+    order = {label: i for i, label in enumerate(METHODS)}  # targets first, then the source references
+    keys = sorted(groups, key=lambda key: (key[1] == "source", order.get(key[0], len(order)), key[0]))
+
+    def cell(group: list[dict[str, Any]]) -> str:
+        if not group:
+            return ""
+        group = sorted(group, key=lambda r: r["seed"])
+        env_id, finals = group[0]["env_id"], [r["final"] for r in group]
+        ret = float(np.median([f["return_mean"] for f in finals]))
+        if "reached_rate" in finals[0]:
+            return f"{sum(f['reached_rate'] >= reached for f in finals)} of {len(finals)}; {ret:,.1f}"
+        oracle = [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+        if _domain(env_id) == "target" and oracle:
+            scores = [target_score(f["return_mean"], env_id, oracle) for f in finals]
+        else:
+            scores = [normalized_score(f["return_mean"], env_id) for f in finals]
+        return f"{_median_and_each(scores)}; {ret:,.0f}"
+
+    def heading(name: str) -> str:
+        maze = odirl_envs.PAIRS[name].source_id.startswith("OdirlPointMaze")
+        return f"{name}: {'seeds at the goal; return' if maze else 'score: median (per seed); return'}"
+
+    header = "| method | " + " | ".join(heading(name) for name in pairs) + " |"
+    out = [header, "|---|" + "---|" * len(pairs)]
+    for label, domain in keys:
+        name = label if domain == "target" else f"{label}, in the source"
+        out.append(f"| {name} | " + " | ".join(cell(groups[(label, domain)].get(p, [])) for p in pairs) + " |")
+    expert = []
+    for name in pairs:
+        stats = odirl_envs.load_stats(name)["target"]
+        text = f"{stats['return_mean']:,.1f}" if "reached_rate" in stats else f"0.00; {stats['return_mean']:,.0f}"
+        if "reached_rate" in stats:
+            text = f"{'reaches' if stats['reached_rate'] >= reached else 'never reaches'}; {text}"
+        expert.append(text)
+    out.append("| the source expert, executed in the target | " + " | ".join(expert) + " |")
+    return out
+
+
 def _median_and_each(values: list[float]) -> str:
     return f"{np.median(values):.2f} ({' / '.join(f'{v:.2f}' for v in values)})"
 
@@ -249,6 +304,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("folders", nargs="+")
     parser.add_argument("--reached", type=float, default=0.9, help="a seed counts when its final reached_rate >= this")
     parser.add_argument("--compact", action="store_true", help="one short row per method (the README's table)")
+    parser.add_argument(
+        "--overview", action="store_true", help="one row per method, one column per pair (the README's table)"
+    )
     parser.add_argument("--dd", action="store_true", help="DD against the target's replays, per ODIRL run")
     parser.add_argument(
         "--in-progress", action="store_true", help="also the runs in progress (their evaluations so far)"
@@ -262,6 +320,8 @@ def main(argv: list[str] | None = None) -> None:
         runs = as_trained(runs)
     if args.dd:
         print("\n".join(dd_rows(runs)))
+    elif args.overview:
+        print("\n".join(overview_rows(runs, args.reached)))
     elif args.compact:  # one table per kind: mazes (goal counts) and locomotion (normalized scores)
         kinds = [[r for r in runs if ("reached_rate" in r["final"]) is maze] for maze in (True, False)]
         print("\n\n".join("\n".join(compact_rows(k, args.reached)) for k in kinds if k))
