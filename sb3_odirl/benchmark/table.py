@@ -12,7 +12,8 @@ its normalized score, 0 = a uniform-random policy and 1 = the expert in that dom
 (runs still missing) print what is there; ``--in-progress`` adds the evaluations so far of runs
 killed half-way (``in_progress`` in a folder's ``summary.json``); ``--as-trained`` scores the
 evaluations made in the env as trained instead (``as_trained`` in the history: on Ant the fixed
-horizon), for the runs that have them.
+horizon), for the runs that have them. ``--compact`` prints one short row per method and env (the
+results pages' tables), ``--overview`` one row per method and one column per pair (the README's table).
 """
 
 from __future__ import annotations
