@@ -296,3 +296,29 @@ def test_overview_table_has_one_row_per_method_and_one_column_per_pair():
         table[5].startswith("| the source expert, executed in the target | never reaches; ")
         and "0.00; 1,012" in table[5]
     )
+
+
+def test_dd_compact_table_summarizes_auc_on_mazes_and_spearman_on_locomotion():
+    from sb3_odirl.benchmark.table import dd_compact_rows
+
+    def run(env, seed, dd, reached=None):
+        final = {"return_mean": 0.0} if reached is None else {"return_mean": 0.0, "reached_rate": reached}
+        return {"label": "ODIRL (paper)", "env_id": env, "seed": seed, "history": [final], "final": final, "dd": dd}
+
+    def maze_dd(auc, forbidden):
+        return {
+            "dd_expert_mean": -1.0,
+            "dd_infeasible_auc": auc,
+            "dd_infeasible_mean": forbidden,
+            "dd_feasible_mean": 0.0,
+        }
+
+    runs = [
+        run("M", s, maze_dd(a, f), r) for s, a, f, r in ((1, 0.2, -3.0, 0.0), (0, 1.0, -1.0, 1.0), (2, 0.4, -2.0, 0.5))
+    ]
+    runs += [run("L", s, {"dd_expert_mean": m, "dd_miss_spearman": c}) for s, m, c in ((0, 0.5, -0.2), (1, 0.1, 0.4))]
+    runs.append({**run("L", 2, {}), "label": "AIRL"})  # no DD: left out
+    table = dd_compact_rows(runs)
+    assert len(table) == 4
+    assert table[2] == "| ODIRL (paper) | M | 3 | 0.40 (0.20 to 1.00) | -2.00 / +0.00 | 1 of 3 |"
+    assert table[3] == "| ODIRL (paper) | L | 2 | 0.10 (-0.20 / 0.40) | +0.30 |  |"  # per seed, in seed order

@@ -13,7 +13,8 @@ its normalized score, 0 = a uniform-random policy and 1 = the expert in that dom
 killed half-way (``in_progress`` in a folder's ``summary.json``); ``--as-trained`` scores the
 evaluations made in the env as trained instead (``as_trained`` in the history: on Ant the fixed
 horizon), for the runs that have them. ``--compact`` prints one short row per method and env (the
-results pages' tables), ``--overview`` one row per method and one column per pair (the README's table).
+results pages' tables), ``--overview`` one row per method and one column per pair (the README's
+table); ``--dd`` DD on the expert's data per run (with ``--compact``: one row per method and env).
 """
 
 from __future__ import annotations
@@ -299,6 +300,42 @@ def dd_rows(runs: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def dd_compact_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
+    """One row per (method, env) of the runs with DD diagnostics: the README's "DD on the expert's data" table.
+
+    On a maze: the AUC of DD for ranking the forbidden demonstration transitions below the rest
+    (median, min to max), the median DD on the forbidden and on the allowed ones, and how many seeds
+    reach the goal. On locomotion, where the target forbids nearly every demonstration transition:
+    the Spearman correlation of DD with ``-|s' - s'_T|`` (median, per seed) and the median DD.
+    """
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        if run.get("dd") and "dd_expert_mean" in run["dd"]:
+            groups[(run["label"], run["env_id"])].append(run)
+    out = [
+        "| method | env | seeds | AUC (mazes) or Spearman with -\\|s' - s'_T\\| (locomotion): median (range or "
+        "per seed) | DD forbidden / allowed, or on all (nats): median | seeds at the goal |",
+        "|---|---|---|---|---|---|",
+    ]
+    for (label, env_id), group in groups.items():
+        group = sorted(group, key=lambda r: r["seed"])
+        dd = [r["dd"] for r in group]
+        if all("dd_infeasible_auc" in d for d in dd):
+            auc = np.array([d["dd_infeasible_auc"] for d in dd])
+            quality = f"{np.median(auc):.2f} ({auc.min():.2f} to {auc.max():.2f})"
+            means = (
+                f"{np.median([d['dd_infeasible_mean'] for d in dd]):+.2f} / "
+                f"{np.median([d['dd_feasible_mean'] for d in dd]):+.2f}"
+            )
+            finals = [r["final"] for r in group]
+            goal = f"{sum(f.get('reached_rate', 0.0) >= reached for f in finals)} of {len(finals)}"
+        else:
+            quality = _median_and_each([d["dd_miss_spearman"] for d in dd])
+            means, goal = f"{np.median([d['dd_expert_mean'] for d in dd]):+.2f}", ""
+        out.append(f"| {label} | {env_id} | {len(group)} | {quality} | {means} | {goal} |")
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line; see the module docstring."""
     parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.table", description=__doc__)
@@ -320,7 +357,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.as_trained:
         runs = as_trained(runs)
     if args.dd:
-        print("\n".join(dd_rows(runs)))
+        print("\n".join(dd_compact_rows(runs, args.reached) if args.compact else dd_rows(runs)))
     elif args.overview:
         print("\n".join(overview_rows(runs, args.reached)))
     elif args.compact:  # one table per kind: mazes (goal counts) and locomotion (normalized scores)
