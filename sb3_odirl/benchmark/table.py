@@ -221,12 +221,12 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
     """
     import odirl_envs
 
+    from sb3_odirl.benchmark.methods import METHODS
+
     pairs = [name for name in odirl_envs.PAIRS if any(odirl_envs.pair_of(r["env_id"]).name == name for r in runs)]
     groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for run in runs:
         groups[(run["label"], _domain(run["env_id"]))][odirl_envs.pair_of(run["env_id"]).name].append(run)
-    from sb3_odirl.benchmark.methods import METHODS
-
     order = {label: i for i, label in enumerate(METHODS)}  # targets first, then the source references
     keys = sorted(groups, key=lambda key: (key[1] == "source", order.get(key[0], len(order)), key[0]))
 
