@@ -220,7 +220,6 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
     the source expert executed in each target (the bundle's stats). Empty cell: not run on that pair.
     """
     import odirl_envs
-
     from sb3_odirl.benchmark.methods import METHODS
 
     pairs = [name for name in odirl_envs.PAIRS if any(odirl_envs.pair_of(r["env_id"]).name == name for r in runs)]
