@@ -85,6 +85,11 @@ def normalized_score(ret: float, env_id: str) -> float:
     return (ret - low) / (high - low)
 
 
+def oracle_returns(runs: list[dict[str, Any]], env_id: str) -> list[float]:
+    """The final returns of the :data:`ORACLE` runs in ``env_id`` among ``runs`` (the target score's 1)."""
+    return [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+
+
 def target_score(ret: float, env_id: str, oracle_returns: list[float]) -> float:
     """In a target: 0 = the source expert executed there, 1 = the oracle's median final return (same budget)."""
     import odirl_envs
@@ -127,7 +132,7 @@ def rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
             )
         else:
             n_ok = "n/a"
-            oracle = [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+            oracle = oracle_returns(runs, env_id)
             per_seed = "; ".join(
                 f"{r['seed']}: {f['return_mean']:.1f} ({_scores(f['return_mean'], env_id, oracle)})"
                 for r, f in zip(group, finals, strict=True)
@@ -201,7 +206,7 @@ def compact_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]:
         if not maze:
             normalized = [normalized_score(x, env_id) for x in returns]
             cells.append(_median_and_each(normalized))
-            oracle = [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+            oracle = oracle_returns(runs, env_id)
             in_target = _domain(env_id) == "target" and oracle
             cells.append(_median_and_each([target_score(x, env_id, oracle) for x in returns]) if in_target else "")
         steps = [source_steps_taken(r, runs) for r in group]
@@ -222,7 +227,10 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
     import odirl_envs
     from sb3_odirl.benchmark.methods import METHODS
 
-    pairs = [name for name in odirl_envs.PAIRS if any(odirl_envs.pair_of(r["env_id"]).name == name for r in runs)]
+    present = {odirl_envs.pair_of(r["env_id"]).name for r in runs}
+    pairs = [name for name in odirl_envs.PAIRS if name in present]
+    expert_in_target = {name: odirl_envs.load_stats(name)["target"] for name in pairs}
+    maze = {name: "reached_rate" in stats for name, stats in expert_in_target.items()}
     groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for run in runs:
         groups[(run["label"], _domain(run["env_id"]))][odirl_envs.pair_of(run["env_id"]).name].append(run)
@@ -237,7 +245,7 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
         ret = float(np.median([f["return_mean"] for f in finals]))
         if "reached_rate" in finals[0]:
             return f"{sum(f['reached_rate'] >= reached for f in finals)} of {len(finals)}; {ret:,.1f}"
-        oracle = [r["final"]["return_mean"] for r in runs if r["env_id"] == env_id and r["label"] == ORACLE]
+        oracle = oracle_returns(runs, env_id)
         if _domain(env_id) == "target" and oracle:
             scores = [target_score(f["return_mean"], env_id, oracle) for f in finals]
         else:
@@ -245,8 +253,7 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
         return f"{_median_and_each(scores)}; {ret:,.0f}"
 
     def heading(name: str) -> str:
-        maze = odirl_envs.PAIRS[name].source_id.startswith("OdirlPointMaze")
-        return f"{name}: {'seeds at the goal; return' if maze else 'score: median (per seed); return'}"
+        return f"{name}: {'seeds at the goal; return' if maze[name] else 'score: median (per seed); return'}"
 
     header = "| method | " + " | ".join(heading(name) for name in pairs) + " |"
     out = [header, "|---|" + "---|" * len(pairs)]
@@ -254,12 +261,12 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
         name = label if domain == "target" else f"{label}, in the source"
         out.append(f"| {name} | " + " | ".join(cell(groups[(label, domain)].get(p, [])) for p in pairs) + " |")
     expert = []
-    for name in pairs:
-        stats = odirl_envs.load_stats(name)["target"]
-        text = f"{stats['return_mean']:,.1f}" if "reached_rate" in stats else f"0.00; {stats['return_mean']:,.0f}"
-        if "reached_rate" in stats:
-            text = f"{'reaches' if stats['reached_rate'] >= reached else 'never reaches'}; {text}"
-        expert.append(text)
+    for name, stats in expert_in_target.items():  # its target score is 0 by definition
+        if maze[name]:
+            goal = "reaches" if stats["reached_rate"] >= reached else "never reaches"
+            expert.append(f"{goal}; {stats['return_mean']:,.1f}")
+        else:
+            expert.append(f"0.00; {stats['return_mean']:,.0f}")
     out.append("| the source expert, executed in the target | " + " | ".join(expert) + " |")
     return out
 
