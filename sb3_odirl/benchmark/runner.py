@@ -87,7 +87,7 @@ PLANS: dict[str, tuple[tuple[Group, ...], tuple[int, ...]]] = {
                 Group(
                     f"locomotion_target/{pair.removeprefix('Odirl')}",
                     "target",
-                    ("PPO (ground truth)", "BC", *_COMPARISON, *_RETRAINED, *_TRANSFER, "ODIRL (paper, replay DD)"),
+                    ("PPO (ground truth)", "BC", *_COMPARISON, *_RETRAINED, *_TRANSFER, *_DD_ESTIMATORS),
                 ),
             ),
             (0, 1, 2),
