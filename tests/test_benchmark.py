@@ -322,3 +322,34 @@ def test_dd_compact_table_summarizes_auc_on_mazes_and_spearman_on_locomotion():
     assert len(table) == 4
     assert table[2] == "| ODIRL (paper) | M | 3 | 0.40 (0.20 to 1.00) | -2.00 / +0.00 | 1 of 3 |"
     assert table[3] == "| ODIRL (paper) | L | 2 | 0.10 (-0.20 / 0.40) | +0.30 |  |"  # per seed, in seed order
+
+
+def test_per_seed_table_has_one_row_per_run_with_its_curve_and_scores():
+    import odirl_envs
+    from sb3_odirl.benchmark.table import seed_rows
+
+    expert_target = odirl_envs.load_stats("OdirlAnt")["target"]["return_mean"]
+
+    def run(label, seed, returns, terminated=None):
+        history = [
+            {"return_mean": r, "terminated_rate": t}
+            for r, t in zip(returns, terminated or [0.0] * len(returns), strict=True)
+        ]
+        return {"label": label, "env_id": "OdirlAnt-target-v0", "seed": seed, "history": history, "final": history[-1]}
+
+    runs = [
+        run("PPO (ground truth)", 0, [1000.0, expert_target + 200.0]),
+        run("AIRL", 1, [900.0, expert_target + 100.0], [0.4, 0.0]),
+        run("AIRL", 0, [1234.4, expert_target]),
+    ]
+    table = seed_rows(runs)
+    assert table[0].endswith("| final (normalized score / target score) |")  # a target with its oracle
+    assert [row.split(" | ")[:2] for row in table[2:]] == [
+        ["| AIRL", "0"],
+        ["| AIRL", "1"],
+        ["| PPO (ground truth)", "0"],
+    ]
+    assert "| 1,234 / " in table[2] and table[2].endswith(" / 0.00) |")  # the expert in the target scores 0
+    assert "900 (0.4) / " in table[3] and table[3].endswith(" / 0.50) |")  # terminated share; half way to the oracle
+    with pytest.raises(ValueError, match="one env"):
+        seed_rows([*runs, {**runs[0], "env_id": "OdirlAnt-source-v0"}])

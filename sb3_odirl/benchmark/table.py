@@ -14,7 +14,8 @@ killed half-way (``in_progress`` in a folder's ``summary.json``); ``--as-trained
 evaluations made in the env as trained instead (``as_trained`` in the history: on Ant the fixed
 horizon), for the runs that have them. ``--compact`` prints one short row per method and env (the
 results pages' tables), ``--overview`` one row per method and one column per pair (the README's
-table); ``--dd`` DD on the expert's data per run (with ``--compact``: one row per method and env).
+table); ``--dd`` DD on the expert's data per run (with ``--compact``: one row per method and env);
+``--per-seed`` one row per run with its whole curve, for one env's folder (the results pages' per-seed tables).
 """
 
 from __future__ import annotations
@@ -271,6 +272,40 @@ def overview_rows(runs: list[dict[str, Any]], reached: float = 0.9) -> list[str]
     return out
 
 
+def seed_rows(runs: list[dict[str, Any]]) -> list[str]:
+    """One markdown row per run (method and seed), in one env: the results pages' per-seed tables.
+
+    Locomotion: the return at every evaluation, with the share of its episodes that terminated in
+    brackets where not 0, and the final return with its normalized score (and, in a target, its target
+    score). Mazes: the reached rate at every evaluation and the final reached / success / return.
+    """
+    env_ids = {r["env_id"] for r in runs}
+    if len(env_ids) != 1:
+        raise ValueError(f"--per-seed prints one env's runs; these folders hold {sorted(env_ids)}: pass one env's")
+    (env_id,) = env_ids
+    maze = "reached_rate" in runs[0]["final"]
+    oracle = oracle_returns(runs, env_id)
+    if maze:
+        out = ["| method | seed | reached rate at each evaluation | final reached / success / return |"]
+    else:
+        out = ["| method | seed | return at each evaluation (terminated share where not 0) | final (normalized score"
+               + (" / target score) |" if _domain(env_id) == "target" and oracle else ") |")]  # fmt: skip
+    out.append("|---|---|---|---|")
+    for run in sorted(runs, key=lambda r: (r["label"], r["seed"])):
+        final = run["final"]
+        if maze:
+            curve = " / ".join(f"{h['reached_rate']:.2f}" for h in run["history"])
+            end = f"{final['reached_rate']:.2f} / {final['success_rate']:.2f} / {final['return_mean']:.1f}"
+        else:
+            curve = " / ".join(
+                f"{h['return_mean']:,.0f}" + (f" ({h['terminated_rate']:.1f})" if h.get("terminated_rate") else "")
+                for h in run["history"]
+            )
+            end = f"{final['return_mean']:,.0f} ({_scores(final['return_mean'], env_id, oracle)})"
+        out.append(f"| {run['label']} | {run['seed']} | {curve} | {end} |")
+    return out
+
+
 def _median_and_each(values: list[float]) -> str:
     return f"{np.median(values):.2f} ({' / '.join(f'{v:.2f}' for v in values)})"
 
@@ -352,6 +387,7 @@ def main(argv: list[str] | None = None) -> None:
         "--overview", action="store_true", help="one row per method, one column per pair (the README's table)"
     )
     parser.add_argument("--dd", action="store_true", help="DD against the target's replays, per ODIRL run")
+    parser.add_argument("--per-seed", action="store_true", help="one row per run with its whole curve (one env)")
     parser.add_argument(
         "--in-progress", action="store_true", help="also the runs in progress (their evaluations so far)"
     )
@@ -366,6 +402,8 @@ def main(argv: list[str] | None = None) -> None:
         print("\n".join(dd_compact_rows(runs, args.reached) if args.compact else dd_rows(runs)))
     elif args.overview:
         print("\n".join(overview_rows(runs, args.reached)))
+    elif args.per_seed:
+        print("\n".join(seed_rows(runs)))
     elif args.compact:  # one table per kind: mazes (goal counts) and locomotion (normalized scores)
         kinds = [[r for r in runs if ("reached_rate" in r["final"]) is maze] for maze in (True, False)]
         print("\n\n".join("\n".join(compact_rows(k, args.reached)) for k in kinds if k))
