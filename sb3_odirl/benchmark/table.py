@@ -286,11 +286,11 @@ def seed_rows(runs: list[dict[str, Any]]) -> list[str]:
     maze = "reached_rate" in runs[0]["final"]
     oracle = oracle_returns(runs, env_id)
     if maze:
-        out = ["| method | seed | reached rate at each evaluation | final reached / success / return |"]
-    else:
-        out = ["| method | seed | return at each evaluation (terminated share where not 0) | final (normalized score"
-               + (" / target score) |" if _domain(env_id) == "target" and oracle else ") |")]  # fmt: skip
-    out.append("|---|---|---|---|")
+        columns = "reached rate at each evaluation | final reached / success / return"
+    else:  # the scores :func:`_scores` writes: the target score only in a target with its oracle
+        scores = "normalized score / target score" if _domain(env_id) == "target" and oracle else "normalized score"
+        columns = f"return at each evaluation (terminated share where not 0) | final ({scores})"
+    out = [f"| method | seed | {columns} |", "|---|---|---|---|"]
     for run in sorted(runs, key=lambda r: (r["label"], r["seed"])):
         final = run["final"]
         if maze:
