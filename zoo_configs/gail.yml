@@ -21,7 +21,7 @@ OdirlHalfCheetah-target-v0: &cheetah
 # 512 + 512 (each generator sample seen 4 times) the discriminator's accuracy was 0.97-1.00 on the
 # generator throughout, its reward softplus(logit) ~ 0 on their samples, and GAIL ended at -0.01 of the
 # expert (seed 100; report seeds 0 and 1: 0.02, 0.19); with 1 x 32, 0.62 (accuracy 0.69-0.94). The report
-# seeds do not follow seed 100: with 1 x 32 seeds 0 and 1 end at 0.10 and 0.03 (docs/results-locomotion.md).
+# seeds do not follow seed 100: with 1 x 32 seeds 0-2 end at 0.10 / 0.03 / 0.04 (docs/results-locomotion.md).
 # AIRL keeps its 16 x 512: its logit f - log pi is held back by -log pi, GAIL's is not.
 OdirlAnt-target-v0: &ant
   inherit: airl
