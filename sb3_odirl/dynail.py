@@ -181,6 +181,7 @@ class DYNAIL(ODIRL):
             "learning_rate": 1e-3,
             "batch_size": self._init_kwargs["demo_batch_size"],
             "buffer_size": len(transitions),
+            "device": self.device,  # the model's
         }
         spaces_args = (self.env.observation_space, self.env.action_space)
         self.dynamics = DynamicsDifference(*spaces_args, seed=self.seed, **{**defaults, **self.classifier_kwargs})

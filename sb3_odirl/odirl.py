@@ -29,8 +29,9 @@ Algorithm 1, line by line, as :class:`ODIRLTrainer` runs it (the loop is imitati
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator, Mapping
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 import torch as th
@@ -40,13 +41,14 @@ from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
 import odirl_envs
-from sb3_odirl.adversarial import env_id_of, make_env
+from sb3_odirl.adversarial import MaybeCallback, env_id_of, make_env
 from sb3_odirl.baselines import AIRL as AIRLFacade
 from sb3_odirl.callbacks import SourceRolloutCallback, TargetTransitionsCallback
 from sb3_odirl.dynamics import DD_ESTIMATORS, DynamicsDifference, ReplayDynamicsDifference, TargetReplay
 from sb3_odirl.validation import check_number, validate_odirl_args, warn_if_degenerate
 
 Correction = Literal["paper", "consistent", "expert_neg"]
+SelfODIRL = TypeVar("SelfODIRL", bound="ODIRL")
 CORRECTIONS: tuple[str, ...] = ("paper", "consistent", "expert_neg")
 #: Default alpha per correction: the paper's code uses 100; the variants are meant for 1.
 DEFAULT_ALPHA = {"paper": 100.0, "consistent": 1.0, "expert_neg": 1.0}
@@ -188,13 +190,17 @@ class ODIRLTrainer(AIRL):
 
     @property
     def dd_active(self) -> bool:
-        """Whether DD enters the logits yet (alpha > 0 and, where classifiers estimate it, the warm-up is over)."""
+        """Whether DD enters the logits yet (alpha > 0 and, where classifiers estimate it, the warm-up is over).
+
+        Classifiers are read only once trained, whatever the warm-up: with ``dd_warmup_updates=0``
+        and no source transition yet (a first round shorter than ``source_ratio``) none has been.
+        """
         if not self.uses_classifiers:
             return self.alpha > 0  # the replay DD needs no data beyond the demonstrations
         return (
             self.alpha > 0
             and self.dynamics.n_source >= self.dd_warmup_source
-            and self.dynamics.n_updates >= self.dd_warmup_updates
+            and self.dynamics.n_updates >= max(1, self.dd_warmup_updates)
         )
 
     def train_gen(self, total_timesteps: int | None = None, learn_kwargs: Mapping | None = None) -> None:
@@ -485,12 +491,13 @@ class ODIRL(AIRLFacade):
         self.source_ratio = ratio  # a given ratio was validated in __init__; the pairs' are 30 or 100
         self.target_replay = None if self.odirl_kwargs["dd_estimator"] == "classifiers" else self._make_target_replay()
         spaces_args = (self.env.observation_space, self.env.action_space)
+        classifier_kwargs = {"device": self.device, **self.classifier_kwargs}  # the model's device unless given
         if self.odirl_kwargs["dd_estimator"] == "replay":
             self.dynamics: DynamicsDifference = ReplayDynamicsDifference(
-                *spaces_args, self.target_replay, self.replay_sigma, seed=self.seed, **self.classifier_kwargs
+                *spaces_args, self.target_replay, self.replay_sigma, seed=self.seed, **classifier_kwargs
             )
         else:
-            self.dynamics = DynamicsDifference(*spaces_args, seed=self.seed, **self.classifier_kwargs)
+            self.dynamics = DynamicsDifference(*spaces_args, seed=self.seed, **classifier_kwargs)
         if self.target_replay is not None:
             # The replays are made once, here: every later DD lookup of a demonstration is a cache hit.
             transitions = rollout.flatten_trajectories(list(self.demonstrations))
@@ -538,6 +545,32 @@ class ODIRL(AIRLFacade):
     def source_steps(self) -> int:
         """Source env steps taken so far."""
         return self.trainer.source_callback.n_source_steps
+
+    def learn(
+        self: SelfODIRL,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        progress_bar: bool = False,
+        log_interval: int | None = None,
+    ) -> SelfODIRL:
+        """As :meth:`AdversarialAlgorithm.learn <sb3_odirl.adversarial.AdversarialAlgorithm.learn>`.
+
+        Warns when trained classifiers have empty buffers, as after ``load`` without
+        ``load_replay_buffer``: ``save`` leaves ``B_source`` and ``B_target`` out (as SB3 leaves
+        an off-policy replay buffer out), so DD would stay off until ``B_source`` refills to
+        ``dd_warmup_source`` at one source step per ``source_ratio`` target steps.
+        """
+        d = self.dynamics
+        if self.trainer.uses_classifiers and d.n_updates > 0 and d.n_source == d.n_target == 0:
+            warnings.warn(
+                f"The domain classifiers were trained ({d.n_updates} updates) but B_source and B_target are empty, "
+                "as after load() without load_replay_buffer(): DD stays off until B_source holds "
+                f"dd_warmup_source={self.trainer.dd_warmup_source} new source transitions (one per "
+                f"{self.source_ratio} target steps). To continue the same training, save_replay_buffer(path) "
+                "before and load_replay_buffer(path) after loading.",
+                stacklevel=2,
+            )
+        return super().learn(total_timesteps, callback, progress_bar, log_interval)
 
     def _extra_losses(self) -> dict[str, dict[str, float]]:
         """The domain classifiers' last losses (the round's last update), checked after each generator round."""

@@ -101,7 +101,18 @@ def test_dd_expert_report_of_a_saved_model(tmp_path):
     (row,) = json.loads(out.read_text())["models"]
     assert row["transitions"] == 50 * 300 and row["classifier_updates"] == model.dynamics.n_updates == 4
     assert 0.01 < row["infeasible_share"] < 0.2  # the expert's way through the gap
-    assert 0.0 <= row["dd_infeasible_auc"] <= 1.0 and np.isfinite(row["dd_infeasible_mean"])
+    # The AUC of the saved model's own DD (the in-memory model's: save keeps the classifiers), by scikit-learn.
+    from sklearn.metrics import roc_auc_score
+
+    import odirl_envs
+    from sb3_odirl.benchmark.diagnostics import expert_transitions
+
+    obs, acts, next_obs = expert_transitions(model.demonstrations)
+    replayed = odirl_envs.replay_transitions(model.pair.target_id, obs, acts)
+    infeasible = np.abs(replayed - next_obs).max(axis=1) > 1e-6
+    dd = model.dynamics.dd(obs, acts, next_obs)
+    assert row["dd_infeasible_auc"] == pytest.approx(roc_auc_score(infeasible, -dd))
+    assert row["dd_infeasible_mean"] == pytest.approx(dd[infeasible].mean(), rel=1e-5)
 
 
 def test_maze_benchmark_writes_runs_and_resumes(tmp_path):

@@ -109,7 +109,8 @@ def test_replay_estimator_needs_no_source_data_and_counts_its_target_steps():
     model.learn(512)
     assert model.source_steps == 0 and model.dynamics.n_source == model.dynamics.n_target == 0
     assert model.replay_steps == len(obs)  # the discriminator's expert batches were all replayed already
-    assert model.logger.name_to_value.get("target/replay_steps", len(obs)) == len(obs)
+    model.trainer.train_classifiers()  # logs a round's counts (the last round's were dumped already)
+    assert model.trainer.logger.name_to_value["target/replay_steps"] == len(obs)
     dd = model.dynamics.dd(obs, acts, next_obs)  # what the discriminator used
     forbidden = np.abs(odirl_envs.replay_transitions(PAPER_MAZE.target_id, obs, acts) - next_obs).max(axis=1) > 1e-6
     assert (dd[forbidden] < -1).all() and (np.abs(dd[~forbidden]) < 1e-9).all()

@@ -8,7 +8,7 @@ import torch as th
 
 from sb3_odirl import AIRL, DYNAIL
 from sb3_odirl.dynail import ClippedRewardNet, dynail_logit_offsets
-from tests.test_odirl import MAZE, TINY, logit_changes, record_disc_losses
+from tests.test_odirl import MAZE, TINY, known_dd, logit_changes, record_disc_losses
 
 TINY_CLASSIFIERS = dict(classifier_kwargs=dict(hidden_sizes=(16, 16), batch_size=32))
 
@@ -27,13 +27,12 @@ def test_fixed_dd_changes_both_classes_logits_by_eta_times_clipped_dd(maze_demos
     trainer = model.trainer
     assert trainer.dd_active and model.dynamics.n_updates == TINY["n_disc_updates_per_round"]
 
-    def fixed_dd(obs, acts, next_obs):  # a known DD, large enough that the clip matters
-        return 20.0 * np.asarray(obs)[:, 1]
-
-    model.dynamics.dd = fixed_dd
+    trainer.demo_minibatch_size = TINY["demo_batch_size"] // 4  # each minibatch gets its own rows' offsets
+    model.dynamics.dd = known_dd
     for change, expert, gen, n, _ in logit_changes(trainer):
-        np.testing.assert_allclose(change[:n], eta * np.clip(fixed_dd(expert["obs"], 0, 0), -clip, clip), atol=1e-4)
-        np.testing.assert_allclose(change[n:], eta * np.clip(fixed_dd(gen["obs"], 0, 0), -clip, clip), atol=1e-4)
+        dd_e, dd_g = (known_dd(x["obs"], x["acts"], x["next_obs"]) for x in (expert, gen))
+        np.testing.assert_allclose(change[:n], eta * np.clip(dd_e, -clip, clip), atol=1e-4)
+        np.testing.assert_allclose(change[n:], eta * np.clip(dd_g, -clip, clip), atol=1e-4)
 
 
 def test_eta_zero_is_exactly_imitation_airl_and_takes_no_source_steps(maze_demos):

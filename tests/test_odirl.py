@@ -16,6 +16,7 @@ from imitation.util import networks
 from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
 
+import odirl_envs
 from sb3_odirl import AIRL, GAIL, ODIRL, dd_logit_offsets
 from sb3_odirl.odirl import CORRECTIONS, USES_GENERATOR_DD
 
@@ -55,20 +56,35 @@ def record_disc_losses(model) -> list[float]:
 def logit_changes(trainer):
     """For each discriminator minibatch of one fresh batch: the trainer's logits minus imitation AIRL's.
 
-    Yields ``(change, expert samples, generator samples, n expert rows, logits args)``; the
-    labels are checked to be expert rows first.
+    Yields ``(change, expert samples, generator samples, n expert rows, logits args)``, where the
+    samples are this minibatch's rows of the batch (imitation slices it in order); the labels are
+    checked to be expert rows first, and the number of minibatches to be what imitation makes.
     """
     gen = trainer._gen_replay_buffer.sample(trainer.demo_batch_size)
     gen = {"obs": gen.obs, "acts": gen.acts, "next_obs": gen.next_obs, "dones": gen.dones}
-    expert = trainer._next_expert_batch()
-    n = trainer.demo_batch_size
-    for batch in trainer._make_disc_train_batches(gen_samples=gen, expert_samples=expert):
+    expert = {k: np.asarray(v) for k, v in trainer._next_expert_batch().items() if k in gen}
+    n = trainer.demo_minibatch_size
+    # Lazily, as imitation's train_disc does: each minibatch's offsets are set just before it is yielded.
+    for i, batch in enumerate(trainer._make_disc_train_batches(gen_samples=gen, expert_samples=expert)):
         assert batch["labels_expert_is_one"][:n].all() and not batch["labels_expert_is_one"][n:].any()
         args = (batch["state"], batch["action"], batch["next_state"], batch["done"], batch["log_policy_act_prob"])
         with th.no_grad(), networks.evaluating(trainer._reward_net):  # RunningNorm must not move between calls
             logits = trainer.logits_expert_is_high(*args)
             airl = ImitationAIRL.logits_expert_is_high(trainer, *args)
-        yield (logits - airl).numpy(), expert, gen, n, args
+        rows = slice(i * n, (i + 1) * n)
+        yield (
+            (logits - airl).numpy(),
+            {k: v[rows] for k, v in expert.items()},
+            {k: v[rows] for k, v in gen.items()},
+            n,
+            args,
+        )
+    assert i + 1 == trainer.demo_batch_size // n
+
+
+def known_dd(obs, acts, next_obs):
+    """A known DD of all three of (s, a, s'), large enough that the variants' clip matters."""
+    return 20.0 * np.asarray(obs)[:, 1] + 7.0 * np.asarray(acts)[:, 0] - 5.0 * np.asarray(next_obs)[:, 0]
 
 
 def test_alpha_zero_is_exactly_imitation_airl(maze_demos):
@@ -124,24 +140,24 @@ def test_dd_logit_offsets_by_correction():
         dd_logit_offsets(dd_e, dd_g, 1.0, "both")
 
 
+@pytest.mark.parametrize("minibatch", [None, 32])
 @pytest.mark.parametrize("correction", ["paper", "consistent", "expert_neg"])
-def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_says(correction, maze_demos):
+def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_says(correction, minibatch, maze_demos):
     alpha, clip = 3.0, 10.0
     model = ODIRL(
         "MlpPolicy", MAZE, maze_demos, seed=0, alpha=alpha, correction=correction, dd_clip=clip, **TINY, **TINY_DD
     )
     model.learn(256)  # fills the generator buffer and the DD buffers
     trainer = model.trainer
+    if minibatch is not None:  # imitation's minibatches: each gets its own rows' offsets
+        trainer.demo_minibatch_size = minibatch
 
-    def fixed_dd(obs, acts, next_obs):  # a known DD, large enough that the clip matters
-        return 20.0 * np.asarray(obs)[:, 1]
-
-    model.dynamics.dd = fixed_dd
+    model.dynamics.dd = known_dd
     assert trainer.dd_active
     for change, expert, gen, n, batch_args in logit_changes(trainer):
         args = batch_args  # the last minibatch's, for the check below
-        dd_e = fixed_dd(np.asarray(expert["obs"]), None, None)
-        dd_g = fixed_dd(gen["obs"], None, None)
+        dd_e = known_dd(expert["obs"], expert["acts"], expert["next_obs"])
+        dd_g = known_dd(gen["obs"], gen["acts"], gen["next_obs"])
         if correction == "paper":
             expected_e, expected_g = alpha * dd_e, np.zeros(n)
         elif correction == "consistent":
@@ -163,6 +179,16 @@ def test_dd_stays_off_during_warm_up(maze_demos):
     assert model.dynamics.n_updates > 0 and not model.trainer.dd_active
     e, g = model.trainer._offsets(model.trainer._next_expert_batch(), {"obs": np.zeros((4, 4))})
     assert not e.any() and not g.any()
+
+
+def test_dd_is_read_only_from_trained_classifiers_whatever_the_warm_up(maze_demos):
+    no_warm_up = {**TINY_DD, "dd_warmup_source": 0, "dd_warmup_updates": 0}
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, source_ratio=600, **TINY, **no_warm_up)
+    model.learn(256)  # shorter than source_ratio: no source transition, so nothing to train the classifiers on
+    assert model.source_steps == 0 and model.dynamics.n_updates == 0 and not model.trainer.dd_active
+    model.learn(512)  # the first source step comes at 600 target steps: the third round trains, the second not
+    assert model.source_steps == 1 and model.dynamics.n_updates == TINY_DD["classifier_updates_per_round"]
+    assert model.trainer.dd_active
 
 
 def test_classifier_update_interval_trains_one_step_per_interval_of_target_steps(maze_demos, tmp_path):
@@ -296,6 +322,25 @@ def test_pair_defaults_source_env_ratio_and_demonstrations(maze_demos):
     assert model.source_env.get_attr("spec")[0].id == "OdirlPointMazeHardExploration-source-v0"
 
 
+def test_continuing_a_loaded_model_without_its_buffers_warns_that_dd_is_off(tmp_path, maze_demos):
+    import warnings
+
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, **TINY, **TINY_DD).learn(256)
+    assert model.trainer.dd_active
+    model.save(tmp_path / "m.zip")
+    model.save_replay_buffer(tmp_path / "buffers.pkl")
+    bare = ODIRL.load(tmp_path / "m.zip")
+    assert not bare.trainer.dd_active  # the classifiers are trained, but B_source is empty
+    with pytest.warns(UserWarning, match=r"B_source and B_target are empty.*load_replay_buffer\(path\) after"):
+        bare.learn(256)
+    resumed = ODIRL.load(tmp_path / "m.zip")
+    resumed.load_replay_buffer(tmp_path / "buffers.pkl")
+    assert resumed.trainer.dd_active
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*B_source and B_target are empty")
+        resumed.learn(256)
+
+
 def test_save_load_round_trip_in_a_fresh_process(tmp_path, maze_demos):
     model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=1, alpha=1.0, correction="consistent", **TINY, **TINY_DD)
     model.learn(512)
@@ -323,9 +368,10 @@ def test_save_load_round_trip_in_a_fresh_process(tmp_path, maze_demos):
     np.testing.assert_allclose(fresh[:, 2], model.reward(obs, acts, next_obs), rtol=1e-6)
     np.testing.assert_allclose(fresh[:, 3], model.reward(obs, acts, next_obs, shaped=False), rtol=1e-6)
     np.testing.assert_allclose(fresh[:, 4], model.dynamics.dd(obs, acts, next_obs), rtol=1e-6)
-    # A loaded model trains on.
+    # A loaded model trains on (without its buffers, and says what that means for DD).
     again = ODIRL.load(path)
-    again.learn(256)
+    with pytest.warns(UserWarning, match="B_source and B_target are empty"):
+        again.learn(256)
     assert again.num_timesteps == 768
     with pytest.raises(TypeError, match="holds a ODIRL model"):
         AIRL.load(path)
@@ -353,6 +399,42 @@ def test_smoke_learn_on_every_pair(cls, target):
     assert model.num_timesteps == 256
     action, _ = model.predict(demos[0].obs[:3])
     assert action.shape == (3, *model.env.action_space.shape)
+
+
+def test_source_buffer_holds_source_transitions_and_target_buffer_target_ones():
+    """B_source is stepped in the source and B_target in the target: each replays in its own domain only."""
+    pair = odirl_envs.PAIRS["OdirlHalfCheetah"]  # every transition with a[0] or a[3] != 0 differs between them
+    settings = {**TINY, "n_steps": 128, "demo_batch_size": 64}
+    model = ODIRL(
+        "MlpPolicy", pair.target_id, random_demos(pair.source_id), seed=0, source_ratio=4, **settings, **TINY_DD
+    )
+    model.learn(256)
+    d = model.dynamics
+    assert d.n_target == model.trainer.target_callback.n_target_steps == 256
+    assert d.n_source == model.source_steps == 256 // 4
+    for buffer, n, own, other in (
+        (d.source_buffer, d.n_source, pair.source_id, pair.target_id),
+        (d.target_buffer, d.n_target, pair.target_id, pair.source_id),
+    ):
+        obs, acts, next_obs = buffer.observations[:n, 0], buffer.actions[:n, 0], buffer.next_observations[:n, 0]
+        np.testing.assert_allclose(odirl_envs.replay_transitions(own, obs, acts), next_obs, atol=1e-6)
+        miss = np.abs(odirl_envs.replay_transitions(other, obs, acts) - next_obs).max(axis=1)
+        assert (miss > 1e-3).mean() > 0.9
+
+
+def test_dd_never_enters_the_generators_reward(maze_demos):
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=100.0, **TINY, **TINY_DD)
+    model.learn(256)
+    trainer = model.trainer
+    assert trainer.dd_active
+    reward_fn = trainer.venv_wrapped.reward_fn
+    assert reward_fn.net is trainer.reward_train  # AIRL's f: the logit offsets are not part of it
+    t = rollout.flatten_trajectories(maze_demos)
+    batch = (t.obs[:64], t.acts[:64], t.next_obs[:64], t.dones[:64])
+    before = reward_fn(*batch)
+    model.dynamics.dd = lambda obs, acts, next_obs: np.full(len(obs), 1e3)
+    np.testing.assert_array_equal(reward_fn(*batch), before)
+    assert next(logit_changes(trainer))[0][:64].min() == pytest.approx(100.0 * 1e3)  # while the logits move
 
 
 def test_bad_input_fails_before_training(maze_demos):
