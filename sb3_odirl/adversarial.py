@@ -8,6 +8,7 @@ the pair's bundled demonstrations, a PPO generator), and gives them SB3's surfac
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import io
 import os
@@ -190,6 +191,13 @@ class AdversarialAlgorithm:
     :param normalize_policy_features: the generator's policy normalizes its observations with a
         ``RunningNorm`` (imitation's ``NormalizeFeaturesExtractor``, as its recipes); the
         discriminator and ODIRL's classifiers still see raw observations.
+    :param policy_norm_sees_demonstrations: True (imitation's behaviour) evaluates the policy's
+        log-probabilities for the discriminator's logits with the policy in training mode, as
+        imitation's ``AdversarialTrainer`` leaves it after the generator's update: with
+        ``normalize_policy_features`` every discriminator minibatch, half of it the source
+        expert's states, then also updates the policy's ``RunningNorm`` (measured on HalfCheetah:
+        docs/design-notes.md). False evaluates them in eval mode, so only the generator's own
+        updates move it. Not imitation's; an option beside it.
     :param normalize_policy_reward: the generator's reward (``f``, or whatever the subclass's
         ``policy_reward`` names, e.g. ``f - log pi``) is divided by the running std of its
         discounted return and clipped to +-10, as SB3's ``VecNormalize(norm_reward=True)``
@@ -245,6 +253,7 @@ class AdversarialAlgorithm:
         normalize_reward_output: bool = False,
         normalize_policy_features: bool = False,
         normalize_policy_reward: bool = False,
+        policy_norm_sees_demonstrations: bool = True,
         allow_variable_horizon: bool | None = None,
         bc_pretrain_samples: int = 0,
         bc_kwargs: dict[str, Any] | None = None,
@@ -293,6 +302,7 @@ class AdversarialAlgorithm:
             "normalize_reward_output",
             "normalize_policy_features",
             "normalize_policy_reward",
+            "policy_norm_sees_demonstrations",
         ):
             if not isinstance(locals()[name], bool):
                 raise TypeError(f"{name} must be True or False, got {locals()[name]!r}.")
@@ -318,6 +328,7 @@ class AdversarialAlgorithm:
                 )
         self.tensorboard_log = tensorboard_log
         self._logger = self._make_logger()
+        self.policy_norm_sees_demonstrations = policy_norm_sees_demonstrations
 
         gen_args.update(generator_kwargs or {})
         generator_class = resolve_generator_class(generator_class)
@@ -447,6 +458,12 @@ class AdversarialAlgorithm:
                 yield batch
 
         self.trainer._make_disc_train_batches = recording  # type: ignore[method-assign]
+
+    def _policy_mode_for_discriminator(self) -> contextlib.AbstractContextManager:
+        """The policy's mode while the discriminator reads its log-probs (``policy_norm_sees_demonstrations``)."""
+        if self.policy_norm_sees_demonstrations:
+            return contextlib.nullcontext()  # as imitation: the mode the generator's update left
+        return networks.evaluating(self.generator.policy)
 
     def _logit_terms(self) -> dict[str, float]:
         """Means of ``f`` and (AIRL-style logits) ``-log pi`` on each class of the last discriminator batch."""
@@ -596,7 +613,7 @@ class AdversarialAlgorithm:
                 for component, losses in self._extra_losses().items():
                     self._stop_if_non_finite(component, losses, last_finite)
                 for _ in range(trainer.n_disc_updates_per_round):
-                    with networks.training(trainer.reward_train):
+                    with networks.training(trainer.reward_train), self._policy_mode_for_discriminator():
                         stats = self._checked("discriminator", trainer.train_disc, last_finite)
                     self._stop_if_non_finite("discriminator", {"disc_loss": stats["disc_loss"]}, last_finite)
                     round_stats.append(stats)

@@ -70,6 +70,23 @@ def test_generator_side_options_leave_the_discriminator_and_dd_alone(maze_demos)
     )
 
 
+@pytest.mark.parametrize("cls", [AIRL, ODIRL])
+def test_the_policys_running_norm_counts_the_discriminators_batches_only_as_imitation_does(cls, maze_demos, tmp_path):
+    """PPO's update counts its rollouts once per epoch; the discriminator adds 2 x demo_batch_size per update."""
+    extra = TINY_DD if cls is ODIRL else {}
+    ppo_counts = TINY["n_epochs"] * TINY["n_steps"]  # one env: a round's rollout, once per epoch
+    disc_counts = TINY["n_disc_updates_per_round"] * 2 * TINY["demo_batch_size"]  # expert + generator rows
+    for sees, expected in ((True, ppo_counts + disc_counts), (False, ppo_counts)):
+        model = cls("MlpPolicy", MAZE, maze_demos, seed=0, normalize_policy_features=True,
+                    policy_norm_sees_demonstrations=sees, **TINY, **extra).learn(256)  # fmt: skip
+        assert model.generator.policy.features_extractor.normalize.count.item() == expected
+        assert (
+            model.generator.policy.training
+        )  # the training mode PPO's update left, given back after the discriminator
+    model.save(tmp_path / "m.zip")
+    assert cls.load(tmp_path / "m.zip").policy_norm_sees_demonstrations is False
+
+
 def test_save_load_keeps_the_normalizers_state(maze_demos, tmp_path):
     kwargs = dict(normalize_reward_output=True, normalize_policy_features=True, normalize_policy_reward=True, **TINY)
     model = AIRL("MlpPolicy", MAZE, maze_demos, seed=0, **kwargs).learn(512)
