@@ -206,6 +206,28 @@ def test_add_batch_stores_what_sequential_adds_would(space):
             np.testing.assert_array_equal(getattr(batched, name), getattr(one_by_one, name))
 
 
+def test_buffers_state_of_full_ring_buffers_round_trips_oldest_first():
+    rng = np.random.default_rng(0)
+    rows = [rng.normal(size=(10, 2)), rng.uniform(-1, 1, (10, 2)), rng.normal(size=(10, 2))]
+    est = DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=0)
+    est.add_source(*(r[:4] for r in rows))
+    est.add_source(*(r[4:] for r in rows))  # 10 into 7: wrapped, the oldest row now at pos 3
+    est.add_target(*(r[:5] for r in rows))  # not full
+    held = est.buffers_state()
+    for key, column in zip(("obs", "actions", "next_obs"), rows, strict=True):
+        np.testing.assert_allclose(held["source"][key], column[3:], rtol=1e-6)  # the last 7, oldest first
+        np.testing.assert_allclose(held["target"][key], column[:5], rtol=1e-6)
+    fresh = DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=1)
+    fresh.load_buffers_state(held)
+    assert (fresh.n_source, fresh.n_target) == (7, 5)
+    more = [r[:2] + 100.0 for r in rows]
+    for e in (est, fresh):  # the next adds replace the same (oldest) transitions in both
+        e.add_source(*more)
+    for key in ("obs", "actions", "next_obs"):
+        np.testing.assert_array_equal(est.buffers_state()["source"][key], fresh.buffers_state()["source"][key])
+    assert fresh.source_buffer.rng.bit_generator.state == est.source_buffer.rng.bit_generator.state
+
+
 @pytest.mark.parametrize("input_noise", [0.0, 0.3])
 def test_training_in_gathered_chunks_equals_one_update_at_a_time(monkeypatch, input_noise):
     """train(n) gathers many updates' minibatches at once; it must be n single-update steps, bit for bit."""

@@ -437,6 +437,21 @@ def test_dd_never_enters_the_generators_reward(maze_demos):
     assert next(logit_changes(trainer))[0][:64].min() == pytest.approx(100.0 * 1e3)  # while the logits move
 
 
+@pytest.mark.filterwarnings("ignore::sb3_odirl.validation.DegenerateSettingWarning")  # Pendulum is both domains
+def test_a_target_outside_the_pairs_needs_its_source_and_ratio_named():
+    demos = random_demos("Pendulum-v1")
+    target = make_vec_env("Pendulum-v1", n_envs=1, seed=0, wrapper_class=RolloutInfoWrapper)
+    small = {**TINY, "demo_batch_size": 64}
+    with pytest.raises(ValueError, match="is not a registered pair's target; pass `source_env=`"):
+        ODIRL("MlpPolicy", target, demos, **small)
+    with pytest.raises(ValueError, match="Pass `source_ratio=`"):
+        ODIRL("MlpPolicy", target, demos, source_env="Pendulum-v1", **small)
+    model = ODIRL("MlpPolicy", target, demos, source_env="Pendulum-v1", source_ratio=8, **small, **TINY_DD)
+    assert model.learn(256).source_steps == 256 // 8
+    with pytest.raises(TypeError, match="No replay is known for PendulumEnv"):
+        ODIRL("MlpPolicy", target, demos, source_env="Pendulum-v1", source_ratio=8, dd_estimator="replay", **small)
+
+
 def test_bad_input_fails_before_training(maze_demos):
     cheetah_demos = random_demos("OdirlHalfCheetah-source-v0")
     with pytest.raises(ValueError, match="observation_spaces differ"):
