@@ -154,15 +154,16 @@ FLOORS = {
 MIN_EPISODES = {"OdirlPointMaze": 50, "OdirlPointMazeHardExploration": 20, "OdirlHalfCheetah": 10, "OdirlAnt": 10}
 
 
-def _bundled_or_skip(name: str) -> dict:
-    if not (bundled.data_dir(name) / bundled.STATS_FILE).is_file():
-        pytest.skip(f"{name} has no bundle yet: python -m sb3_odirl.experts bundle {name}")
+def _bundled(name: str) -> dict:
+    """The pair's bundle stats; every pair's bundle is committed, so a missing one is a failure."""
+    path = bundled.data_dir(name) / bundled.STATS_FILE
+    assert path.is_file(), f"{name} has no bundle at {path}: python -m sb3_odirl.experts bundle {name}"
     return odirl_envs.load_stats(name)
 
 
 @pytest.mark.parametrize("name", PAIR_NAMES)
 def test_bundled_demonstrations_match_their_stats_and_spaces(name, make_env):
-    stats = _bundled_or_skip(name)
+    stats = _bundled(name)
     trajectories = odirl_envs.load_demonstrations(name)
     env = make_env(odirl_envs.PAIRS[name].source_id)
     assert len(trajectories) == stats["source"]["episodes"] >= MIN_EPISODES[name]
@@ -180,7 +181,7 @@ def test_bundled_demonstrations_match_their_stats_and_spaces(name, make_env):
 
 @pytest.mark.parametrize("name", PAIR_NAMES)
 def test_bundled_expert_reproduces_its_source_return(name):
-    stats = _bundled_or_skip(name)
+    stats = _bundled(name)
     episodes = demonstrations.run_expert(odirl_envs.load_expert(name), odirl_envs.PAIRS[name].source_id, 3, seed=12345)
     fresh = episodes.stats()["return_mean"]
     assert abs(fresh - stats["source"]["return_mean"]) <= max(stats["source"]["return_std"], 1e-6) * 2
