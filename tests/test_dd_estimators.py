@@ -165,6 +165,30 @@ def test_save_load_keeps_the_estimator_and_its_dd(estimator, tmp_path):
     np.testing.assert_array_equal(loaded.dynamics.dd(obs, acts, next_obs), model.dynamics.dd(obs, acts, next_obs))
 
 
+def test_replay_sigma_given_broadcast_fitted_and_floored():
+    from gymnasium import spaces
+
+    from sb3_odirl.dynamics import MIN_REPLAY_SIGMA
+
+    box = spaces.Box(-np.inf, np.inf, (3,))
+    shift = TargetReplay(lambda obs, acts: np.asarray(obs) + 1.0)  # a "target" one unit away in every entry
+    obs = np.random.default_rng(0).normal(size=(50, 3))
+    next_obs = obs.copy()
+    next_obs[:, 0] += np.linspace(0, 1, 50)  # entries 1 and 2 never move: their default sigma is the floor
+    acts = np.zeros((50, 1))
+    unset = ReplayDynamicsDifference(box, spaces.Box(-1, 1, (1,)), shift, seed=0)
+    with pytest.raises(RuntimeError, match="no sigma yet"):
+        unset.dd(obs, acts, next_obs)
+    unset.fit_sigma(obs, next_obs)
+    np.testing.assert_allclose(unset.sigma, [np.linspace(0, 1, 50).std(), MIN_REPLAY_SIGMA, MIN_REPLAY_SIGMA])
+    given = ReplayDynamicsDifference(box, spaces.Box(-1, 1, (1,)), shift, sigma=2.0, seed=0)
+    given.fit_sigma(obs, next_obs)  # a given sigma is kept
+    np.testing.assert_array_equal(given.sigma, [2.0, 2.0, 2.0])
+    # Each entry's miss is 1 - step (entry 0) or 1 (entries 1, 2): DD = -sum(miss^2) / (2 * 2^2).
+    miss = np.stack([1.0 - np.linspace(0, 1, 50), np.ones(50), np.ones(50)], axis=1)
+    np.testing.assert_allclose(given.dd(obs, acts, next_obs), -np.square(miss).sum(axis=1) / 8.0)
+
+
 def test_estimator_arguments_are_checked():
     with pytest.raises(ValueError, match="dd_estimator must be one of"):
         ODIRL("MlpPolicy", PAPER_MAZE.target_id, dd_estimator="exact")

@@ -20,6 +20,15 @@ def test_dynail_logit_offsets_clip_dd_on_both_classes():
     th.testing.assert_close(g, th.tensor([6.0, -15.0, 0.0, 12.0]))
 
 
+def test_default_classifiers_are_dynails_and_see_the_demonstrations_once(maze_demos):
+    model = DYNAIL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY)  # no classifier_kwargs: DYNAIL's own
+    d = model.dynamics
+    n_demo = sum(len(t.acts) for t in maze_demos)
+    assert (d.hidden_sizes, d.input_noise, d.learning_rate) == ((256, 256), 1.0, 1e-3)
+    assert (d.batch_size, d.buffer_size, d.n_source) == (TINY["demo_batch_size"], n_demo, n_demo)
+    assert model.trainer.eta == 256.0 and model.trainer.dd_clip == 5.0 and model.trainer.reward_clip == 20.0
+
+
 def test_fixed_dd_changes_both_classes_logits_by_eta_times_clipped_dd(maze_demos):
     eta, clip = 2.0, 5.0
     model = DYNAIL("MlpPolicy", MAZE, maze_demos, seed=0, eta=eta, dd_clip=clip, **TINY, **TINY_CLASSIFIERS)
