@@ -173,6 +173,24 @@ def test_fixed_dd_changes_the_discriminator_logits_exactly_as_the_correction_say
         )
 
 
+def test_expert_support_is_the_share_of_expert_points_inside_both_buffers(maze_demos):
+    model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, **TINY, **TINY_DD)
+    rng = np.random.default_rng(0)
+    obs, acts, next_obs = rng.normal(size=(400, 4)), rng.uniform(-1, 1, (400, 2)), rng.normal(size=(400, 4))
+    model.dynamics.add_source(obs, acts, next_obs)
+    model.dynamics.add_target(obs, acts, next_obs)
+    trainer = model.trainer
+    far = obs + 100.0 * obs.std(0)  # a hundred of the target buffer's stds away in every entry
+
+    def support(expert_obs):
+        trainer._dd_log_obs = (expert_obs, acts, next_obs)
+        return trainer.expert_support(max_points=400)
+
+    assert support(obs) == 1.0
+    assert support(far) == 0.0
+    assert support(np.concatenate([obs[:200], far[200:]])) == 0.5
+
+
 def test_dd_stays_off_during_warm_up(maze_demos):
     model = ODIRL("MlpPolicy", MAZE, maze_demos, seed=0, alpha=5.0, **TINY, **{**TINY_DD, "dd_warmup_source": 10_000})
     model.learn(512)
