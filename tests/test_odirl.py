@@ -415,6 +415,9 @@ def test_smoke_learn_on_every_pair(cls, target):
     model = cls("MlpPolicy", target, demos, seed=0, **settings, **extra)
     model.learn(256)
     assert model.num_timesteps == 256
+    if cls is ODIRL:  # every target step into B_target, one source step per source_ratio of them
+        ratio = odirl_envs.pair_of(target).source_ratio
+        assert model.dynamics.n_target == 256 and model.source_steps == model.dynamics.n_source == int(256 // ratio)
     action, _ = model.predict(demos[0].obs[:3])
     assert action.shape == (3, *model.env.action_space.shape)
 
@@ -511,6 +514,8 @@ def test_sb3_callbacks_see_every_target_step_and_report_ground_truth(maze_demos,
     results = np.load(tmp_path / "evaluations.npz")
     assert results["timesteps"].tolist() == [128, 256, 384, 512]
     assert np.all(results["results"] < 0)  # the ground-truth reward: minus the distance to the goal
+    # Exactly the returns the raw env's Monitor recorded for the evaluation episodes.
+    np.testing.assert_allclose(results["results"][:, 0], eval_env.get_episode_rewards()[-4:], rtol=1e-6)
     assert callback.n_calls == 512 and callback.model is model
     # The checkpoints are whole ODIRL models, not the generator alone.
     assert ODIRL.load(tmp_path / "ckpt" / "rl_model_512_steps.zip").num_timesteps == 512
