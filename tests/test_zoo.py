@@ -143,7 +143,11 @@ def test_zoo_normalize_true_saves_and_reuses_the_statistics(tmp_path):
         "odirl", "-n", "256", "--seed", "1", "--log-folder", str(logs), "-params", *TINY, *TINY_ODIRL, "normalize:True"
     )
     run = logs / "odirl" / f"{MAZE}_1"
-    assert (run / MAZE / "vecnormalize.pkl").is_file()
+    import pickle
+
+    with open(run / MAZE / "vecnormalize.pkl", "rb") as f:  # what VecNormalize.load reads back
+        norm = pickle.load(f)
+    assert norm.obs_rms.count >= 256 and np.all(norm.obs_rms.var > 0)  # the run's observations, all 256
     out = zoo_enjoy("odirl", logs)
     assert "Mean reward" in out
 
