@@ -196,7 +196,7 @@ class AdversarialAlgorithm:
         imitation's ``AdversarialTrainer`` leaves it after the generator's update: with
         ``normalize_policy_features`` every discriminator minibatch, half of it the source
         expert's states, then also updates the policy's ``RunningNorm`` (measured on HalfCheetah:
-        docs/design-notes.md). False evaluates them in eval mode, so only the generator's own
+        docs/usage.md). False evaluates them in eval mode, so only the generator's own
         updates move it. Not imitation's; an option beside it.
     :param normalize_policy_reward: the generator's reward (``f``, or whatever the subclass's
         ``policy_reward`` names, e.g. ``f - log pi``) is divided by the running std of its
