@@ -80,9 +80,8 @@ def test_the_policys_running_norm_counts_the_discriminators_batches_only_as_imit
         model = cls("MlpPolicy", MAZE, maze_demos, seed=0, normalize_policy_features=True,
                     policy_norm_sees_demonstrations=sees, **TINY, **extra).learn(256)  # fmt: skip
         assert model.generator.policy.features_extractor.normalize.count.item() == expected
-        assert (
-            model.generator.policy.training
-        )  # the training mode PPO's update left, given back after the discriminator
+        # The training mode PPO's update left, given back after the discriminator's updates.
+        assert model.generator.policy.training
     model.save(tmp_path / "m.zip")
     assert cls.load(tmp_path / "m.zip").policy_norm_sees_demonstrations is False
 
