@@ -47,25 +47,45 @@ class SeededReplayBuffer(ReplayBuffer):
     def __init__(self, *args: Any, rng: np.random.Generator, **kwargs: Any) -> None:
         super().__init__(*args, n_envs=1, optimize_memory_usage=False, handle_timeout_termination=False, **kwargs)
         self.rng = rng
+        #: Rows ``[0, n_pinned)`` hold transitions that are never overwritten (``add_batch(..., pin=True)``);
+        #: the ring of ordinary transitions is rows ``[n_pinned, buffer_size)``.
+        self.n_pinned = 0
 
-    def add_batch(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
+    def add_batch(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, pin: bool = False) -> None:
         """Add N transitions at once, as N calls of SB3's ``add`` would (reward and done stored as 0).
 
         Written by hand because SB3 adds one (vectorized-env) step at a time, and a
         Python loop over every target transition was a visible share of ODIRL's time.
+        ``pin=True`` keeps the N transitions for the buffer's lifetime: the first-in-first-out
+        ring then turns over the rows after them only. Pinned transitions go in before any other.
         """
         n = len(obs)
         if n == 0:
             return
-        keep = min(n, self.buffer_size)  # what would survive n sequential adds
-        idx = (self.pos + np.arange(n - keep, n)) % self.buffer_size
+        if pin:
+            if self.full or self.pos != self.n_pinned:
+                raise ValueError("Pinned transitions go into a buffer before any other; this one already holds some.")
+            if self.n_pinned + n >= self.buffer_size:
+                raise ValueError(
+                    f"buffer_size={self.buffer_size} leaves no room beside {self.n_pinned + n} pinned transitions; "
+                    "pass a larger buffer_size."
+                )
+            idx = self.pos + np.arange(n)
+            keep, ring = n, None
+        else:
+            ring = self.buffer_size - self.n_pinned  # rows the ordinary transitions cycle over
+            keep = min(n, ring)  # what would survive n sequential adds
+            idx = self.n_pinned + (self.pos - self.n_pinned + np.arange(n - keep, n)) % ring
         self.observations[idx, 0] = np.asarray(obs)[n - keep :].reshape(keep, *self.obs_shape)
         self.next_observations[idx, 0] = np.asarray(next_obs)[n - keep :].reshape(keep, *self.obs_shape)
         self.actions[idx, 0] = np.asarray(actions)[n - keep :].reshape(keep, self.action_dim)
         self.rewards[idx, 0] = 0.0
         self.dones[idx, 0] = 0.0
-        self.full = self.full or self.pos + n >= self.buffer_size
-        self.pos = (self.pos + n) % self.buffer_size
+        if ring is None:
+            self.pos, self.n_pinned = self.pos + n, self.n_pinned + n
+            return
+        self.full = self.full or self.pos - self.n_pinned + n >= ring
+        self.pos = self.n_pinned + (self.pos - self.n_pinned + n) % ring
 
     def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
         """A uniform minibatch drawn with this buffer's generator."""
@@ -227,13 +247,19 @@ class DynamicsDifference:
             (("obs", obs, obs_space), ("actions", actions, act_space), ("next_obs", next_obs, obs_space))
         )
 
-    def add_source(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
-        """Add N source transitions; arrays of shape (N, *space.shape)."""
-        self.source_buffer.add_batch(*self._check(obs, actions, next_obs))
+    def add_source(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, pin: bool = False) -> None:
+        """Add N source transitions; arrays of shape (N, *space.shape).
 
-    def add_target(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
-        """Add N target transitions; arrays of shape (N, *space.shape)."""
-        self.target_buffer.add_batch(*self._check(obs, actions, next_obs))
+        ``pin=True`` (before any other source transition) keeps them however many more come.
+        """
+        self.source_buffer.add_batch(*self._check(obs, actions, next_obs), pin=pin)
+
+    def add_target(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, pin: bool = False) -> None:
+        """Add N target transitions; arrays of shape (N, *space.shape).
+
+        ``pin=True`` (before any other target transition) keeps them however many more come.
+        """
+        self.target_buffer.add_batch(*self._check(obs, actions, next_obs), pin=pin)
 
     # ------------------------------------------------------------------ model
 
@@ -341,13 +367,16 @@ class DynamicsDifference:
         """
 
         def held(buffer: SeededReplayBuffer) -> dict[str, Any]:
+            pinned = getattr(buffer, "n_pinned", 0)
             order = np.arange(buffer.size())
-            if buffer.full:  # a full ring buffer's oldest row is at pos
-                order = (buffer.pos + order) % buffer.buffer_size
+            if buffer.full:  # the pinned rows, then the full ring from its oldest row, at pos
+                ring = buffer.buffer_size - pinned
+                order[pinned:] = pinned + (buffer.pos - pinned + np.arange(ring)) % ring
             return {
                 "obs": buffer.observations[order, 0].copy(),
                 "actions": buffer.actions[order, 0].copy(),
                 "next_obs": buffer.next_observations[order, 0].copy(),
+                "pinned": pinned,
                 "rng": buffer.rng.bit_generator.state,
             }
 
@@ -357,8 +386,11 @@ class DynamicsDifference:
         """Replace both buffers' contents with what :meth:`buffers_state` returned."""
         for domain, buffer in (("source", self.source_buffer), ("target", self.target_buffer)):
             held = state[domain]
-            buffer.pos, buffer.full = 0, False
-            buffer.add_batch(held["obs"], held["actions"], held["next_obs"])  # as stored: already checked
+            buffer.pos, buffer.full, buffer.n_pinned = 0, False, 0
+            pinned = int(held.get("pinned", 0))  # checkpoints from before pinning have none
+            columns = (held["obs"], held["actions"], held["next_obs"])  # as stored: already checked
+            buffer.add_batch(*(c[:pinned] for c in columns), pin=True)
+            buffer.add_batch(*(c[pinned:] for c in columns))
             buffer.rng.bit_generator.state = held["rng"]
 
     def save(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:

@@ -505,9 +505,10 @@ class ODIRL(AIRLFacade):
             replayed = self.target_replay(obs, acts)
             if isinstance(self.dynamics, ReplayDynamicsDifference):
                 self.dynamics.fit_sigma(obs, next_obs)
-            else:  # "classifiers+support": the classifiers see data where DD is read
-                self.dynamics.add_source(obs, acts, next_obs)
-                self.dynamics.add_target(obs, acts, replayed)
+            else:  # "classifiers+support": the classifiers see data where DD is read, for the whole run
+                # (pinned: a run of more target steps than B_target holds would otherwise evict the replays).
+                self.dynamics.add_source(obs, acts, next_obs, pin=True)
+                self.dynamics.add_target(obs, acts, replayed, pin=True)
 
     def _make_target_replay(self) -> TargetReplay:
         """Replays in a copy of the target kept for them (never the env the generator trains in)."""

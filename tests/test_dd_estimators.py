@@ -154,6 +154,26 @@ def test_classifiers_with_support_get_the_demonstrations_and_their_replays_once(
     assert model.replay_steps == n
 
 
+def test_classifiers_with_support_keep_the_replays_when_the_buffers_turn_over():
+    """More target steps than B_target holds evict the generator's oldest transitions, never the replays."""
+    n = len(expert_transitions(ODIRL("MlpPolicy", PAPER_MAZE.target_id, seed=0, **TINY_PAPER).demonstrations)[0])
+    ring = 200  # the rows beside the n pinned ones; 512 target steps turn it over
+    tiny_dd = {**TINY_DD, "classifier_kwargs": {**TINY_DD["classifier_kwargs"], "buffer_size": n + ring}}
+    support = {"dd_estimator": "classifiers+support", "seed": 0}
+    model = ODIRL("MlpPolicy", PAPER_MAZE.target_id, **support, **TINY_PAPER, **tiny_dd)
+    before = model.dynamics.buffers_state()
+    model.learn(512)
+    after = model.dynamics.buffers_state()
+    assert model.dynamics.n_target == n + ring  # full: the ring turned over
+    for domain in ("source", "target"):
+        assert after[domain]["pinned"] == n
+        for key in ("obs", "actions", "next_obs"):
+            np.testing.assert_array_equal(after[domain][key][:n], before[domain][key])
+    # The ring holds generator transitions of the last round (256 steps), none of them a replay.
+    last_round = {tuple(row) for row in model.trainer._gen_replay_buffer._buffer._arrays["obs"]}
+    assert len(last_round) == 256 and {tuple(row) for row in after["target"]["obs"][n:]} <= last_round
+
+
 @pytest.mark.parametrize("estimator", ["classifiers", "replay", "classifiers+support"])
 def test_save_load_keeps_the_estimator_and_its_dd(estimator, tmp_path):
     model = ODIRL("MlpPolicy", PAPER_MAZE.target_id, dd_estimator=estimator, seed=0, **TINY_PAPER, **TINY_DD)

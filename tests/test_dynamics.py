@@ -228,6 +228,38 @@ def test_buffers_state_of_full_ring_buffers_round_trips_oldest_first():
     assert fresh.source_buffer.rng.bit_generator.state == est.source_buffer.rng.bit_generator.state
 
 
+def test_pinned_transitions_survive_the_ring_turning_over_and_round_trip():
+    rng = np.random.default_rng(0)
+    rows = [rng.normal(size=(20, 2)), rng.uniform(-1, 1, (20, 2)), rng.normal(size=(20, 2))]
+    est = DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=0)
+    est.add_source(*(r[:3] for r in rows), pin=True)  # rows 0-2 kept for good, a ring of 4 after them
+    est.add_source(*(r[3:9] for r in rows))  # 6 into the ring of 4: rows 5-8 survive
+    est.add_source(*(r[9:11] for r in rows))  # then 9, 10 replace 5, 6
+    held = est.buffers_state()
+    assert (est.n_source, held["source"]["pinned"]) == (7, 3)
+    for key, column in zip(("obs", "actions", "next_obs"), rows, strict=True):
+        kept = np.concatenate([column[:3], column[7:11]])  # the pinned ones, then the ring oldest first
+        np.testing.assert_allclose(held["source"][key], kept, rtol=1e-6)
+    drawn = est.source_buffer.sample(4000).observations.numpy()
+    assert {tuple(r) for r in np.unique(drawn, axis=0).round(5)} == {tuple(r) for r in kept_obs(held)}
+    fresh = DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=1)
+    fresh.load_buffers_state(held)
+    for e in (est, fresh):  # the next adds replace the same (oldest ring) rows in both, never a pinned one
+        e.add_source(*(r[11:13] for r in rows))
+    for key in ("obs", "actions", "next_obs"):
+        np.testing.assert_array_equal(est.buffers_state()["source"][key], fresh.buffers_state()["source"][key])
+    np.testing.assert_allclose(fresh.buffers_state()["source"]["obs"][:3], rows[0][:3], rtol=1e-6)
+    with pytest.raises(ValueError, match="before any other"):
+        est.add_source(*(r[:1] for r in rows), pin=True)
+    with pytest.raises(ValueError, match="larger buffer_size"):
+        DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=0).add_target(*(r[:7] for r in rows), pin=True)
+
+
+def kept_obs(held: dict) -> np.ndarray:
+    """The distinct source observations a buffers_state holds, rounded as the draws are."""
+    return np.unique(held["source"]["obs"].astype(np.float32), axis=0).round(5)
+
+
 @pytest.mark.parametrize("input_noise", [0.0, 0.3])
 def test_training_in_gathered_chunks_equals_one_update_at_a_time(monkeypatch, input_noise):
     """train(n) gathers many updates' minibatches at once; it must be n single-update steps, bit for bit."""
