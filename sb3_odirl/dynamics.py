@@ -70,22 +70,24 @@ class SeededReplayBuffer(ReplayBuffer):
                     f"buffer_size={self.buffer_size} leaves no room beside {self.n_pinned + n} pinned transitions; "
                     "pass a larger buffer_size."
                 )
-            idx = self.pos + np.arange(n)
-            keep, ring = n, None
-        else:
-            ring = self.buffer_size - self.n_pinned  # rows the ordinary transitions cycle over
-            keep = min(n, ring)  # what would survive n sequential adds
-            idx = self.n_pinned + (self.pos - self.n_pinned + np.arange(n - keep, n)) % ring
-        self.observations[idx, 0] = np.asarray(obs)[n - keep :].reshape(keep, *self.obs_shape)
-        self.next_observations[idx, 0] = np.asarray(next_obs)[n - keep :].reshape(keep, *self.obs_shape)
-        self.actions[idx, 0] = np.asarray(actions)[n - keep :].reshape(keep, self.action_dim)
-        self.rewards[idx, 0] = 0.0
-        self.dones[idx, 0] = 0.0
-        if ring is None:
-            self.pos, self.n_pinned = self.pos + n, self.n_pinned + n
+            self._write(self.pos + np.arange(n), obs, actions, next_obs)
+            self.pos = self.n_pinned = self.n_pinned + n
             return
+        ring = self.buffer_size - self.n_pinned  # rows the ordinary transitions cycle over
+        keep = min(n, ring)  # what would survive n sequential adds
+        idx = self.n_pinned + (self.pos - self.n_pinned + np.arange(n - keep, n)) % ring
+        self._write(idx, *(np.asarray(a)[n - keep :] for a in (obs, actions, next_obs)))
         self.full = self.full or self.pos - self.n_pinned + n >= ring
         self.pos = self.n_pinned + (self.pos - self.n_pinned + n) % ring
+
+    def _write(self, idx: np.ndarray, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> None:
+        """Store one transition per row index (reward and done 0)."""
+        k = len(idx)
+        self.observations[idx, 0] = np.asarray(obs).reshape(k, *self.obs_shape)
+        self.next_observations[idx, 0] = np.asarray(next_obs).reshape(k, *self.obs_shape)
+        self.actions[idx, 0] = np.asarray(actions).reshape(k, self.action_dim)
+        self.rewards[idx, 0] = 0.0
+        self.dones[idx, 0] = 0.0
 
     def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
         """A uniform minibatch drawn with this buffer's generator."""
@@ -367,7 +369,7 @@ class DynamicsDifference:
         """
 
         def held(buffer: SeededReplayBuffer) -> dict[str, Any]:
-            pinned = getattr(buffer, "n_pinned", 0)
+            pinned = buffer.n_pinned
             order = np.arange(buffer.size())
             if buffer.full:  # the pinned rows, then the full ring from its oldest row, at pos
                 ring = buffer.buffer_size - pinned

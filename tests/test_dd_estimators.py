@@ -8,6 +8,7 @@ import pytest
 
 import odirl_envs
 from sb3_odirl import ODIRL
+from sb3_odirl.adversarial import load_demonstrations
 from sb3_odirl.benchmark.diagnostics import dd_on_infeasible, expert_transitions
 from sb3_odirl.dynamics import ReplayDynamicsDifference, TargetReplay, default_replay_sigma, replay_dd
 from tests.test_odirl import TINY, TINY_DD
@@ -156,7 +157,7 @@ def test_classifiers_with_support_get_the_demonstrations_and_their_replays_once(
 
 def test_classifiers_with_support_keep_the_replays_when_the_buffers_turn_over():
     """More target steps than B_target holds evict the generator's oldest transitions, never the replays."""
-    n = len(expert_transitions(ODIRL("MlpPolicy", PAPER_MAZE.target_id, seed=0, **TINY_PAPER).demonstrations)[0])
+    n = len(expert_transitions(load_demonstrations(None, PAPER_MAZE.target_id)[0])[0])
     ring = 200  # the rows beside the n pinned ones; 512 target steps turn it over
     tiny_dd = {**TINY_DD, "classifier_kwargs": {**TINY_DD["classifier_kwargs"], "buffer_size": n + ring}}
     support = {"dd_estimator": "classifiers+support", "seed": 0}

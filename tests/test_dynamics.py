@@ -241,7 +241,10 @@ def test_pinned_transitions_survive_the_ring_turning_over_and_round_trip():
         kept = np.concatenate([column[:3], column[7:11]])  # the pinned ones, then the ring oldest first
         np.testing.assert_allclose(held["source"][key], kept, rtol=1e-6)
     drawn = est.source_buffer.sample(4000).observations.numpy()
-    assert {tuple(r) for r in np.unique(drawn, axis=0).round(5)} == {tuple(r) for r in kept_obs(held)}
+    stored = held["source"]["obs"].astype(np.float32)  # the draws are float32 tensors
+    assert {tuple(r) for r in np.unique(drawn, axis=0).round(5)} == {
+        tuple(r) for r in np.unique(stored, axis=0).round(5)
+    }
     fresh = DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=1)
     fresh.load_buffers_state(held)
     for e in (est, fresh):  # the next adds replace the same (oldest ring) rows in both, never a pinned one
@@ -253,11 +256,6 @@ def test_pinned_transitions_survive_the_ring_turning_over_and_round_trip():
         est.add_source(*(r[:1] for r in rows), pin=True)
     with pytest.raises(ValueError, match="larger buffer_size"):
         DynamicsDifference(BOX2, ACT2, buffer_size=7, seed=0).add_target(*(r[:7] for r in rows), pin=True)
-
-
-def kept_obs(held: dict) -> np.ndarray:
-    """The distinct source observations a buffers_state holds, rounded as the draws are."""
-    return np.unique(held["source"]["obs"].astype(np.float32), axis=0).round(5)
 
 
 @pytest.mark.parametrize("input_noise", [0.0, 0.3])
