@@ -27,14 +27,35 @@ def test_curves_are_the_mean_and_the_range_over_seeds():
         curves([*runs, run("AIRL", 2, [1.0, 1.0], steps=(100, 200))], "return_mean")
 
 
-def test_the_figure_is_written_and_refuses_mixed_envs(tmp_path):
+def test_the_figure_is_written(tmp_path):
     runs = [run("AIRL", 0, [-110.0, -108.0, -107.0]), run("PPO (ground truth)", 0, [-107.0, -107.0, -106.0])]
     runs.append(run("BC", 0, [-120.0], steps=(0,)))  # no target steps: drawn as a level
     draw_curves(runs, "return_mean", tmp_path / "f.png")
     assert (tmp_path / "f.png").stat().st_size > 10_000
-    other = {**run("AIRL", 1, [0.0, 0.0, 0.0]), "env_id": "OdirlAnt-target-v0"}
-    with pytest.raises(ValueError, match="One figure per env"):
-        draw_curves([*runs, other], "return_mean", tmp_path / "g.png")
+    with pytest.raises(ValueError, match="No runs to draw"):
+        draw_curves([], "return_mean", tmp_path / "g.png")
+
+
+def test_several_envs_give_one_panel_each_with_a_method_in_one_color(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from sb3_odirl.benchmark import figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "save_figure", lambda fig, path: drawn.append(fig))
+    ant = "OdirlAnt-target-v0"
+    runs = [run("AIRL", 0, [1.0, 2.0, 3.0]), run("GAIL", 0, [0.0, 1.0, 1.0])]
+    runs += [{**run(label, 0, v), "env_id": ant} for label, v in (("GAIL", [5.0, 6.0, 9.0]), ("AIRL", [7, 8, 8]))]
+    draw_curves(runs, "return_mean", tmp_path / "p.png")
+    (fig,) = drawn
+    maze, right = fig.axes[:2]
+    assert [maze.get_title(), right.get_title()] == [f"{ENV} (1 seed)", f"{ant} (1 seed)"]
+    color = {ax: {line.get_label().split(" (")[0]: line.get_color() for line in ax.get_lines()} for ax in (maze, right)}
+    assert color[maze]["AIRL"] == color[right]["AIRL"] != color[maze]["GAIL"] == color[right]["GAIL"]
+    (airl,) = [line for line in right.get_lines() if line.get_label().startswith("AIRL")]
+    np.testing.assert_array_equal(airl.get_ydata(), [7, 8, 8])  # each panel draws its own env's runs
+    assert right.get_legend() is not None and maze.get_legend() is None
+    plt.close(fig)
 
 
 def test_command_line_reads_the_run_files(tmp_path):

@@ -189,3 +189,11 @@ def test_figures_are_drawn_from_the_runs_and_saved_models_that_are_there(tmp_pat
         "paper_maze_alpha.png",
     ]
     assert all(p.stat().st_size > 10_000 for p in written)
+    # One more pair's target runs there: the pairs side by side too (from any pair's call).
+    ant = tmp_path / "locomotion_target" / "Ant"
+    ant.mkdir(parents=True)
+    run = {"label": "AIRL", "env_id": "OdirlAnt-target-v0", "seed": 0, "history": history, "final": history[-1]}
+    (ant / "AIRL_seed0.json").write_text(json.dumps(run))
+    (ant / "BC_seed0.json").write_text(json.dumps({**run, "label": "BC"}))  # not a method of that figure
+    written = write_figures("OdirlPointMaze", groups[:1], tmp_path, tmp_path / "figures", seeds)
+    assert [p.name for p in written] == ["comparison_return_mean.png", "paper_maze_alpha.png"]

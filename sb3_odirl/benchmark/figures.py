@@ -3,7 +3,8 @@
 ``python -m sb3_odirl.benchmark.figures benchmarks/paper_maze --metric reached_rate --out F.png``
 reads every run JSON of the folders (as :mod:`sb3_odirl.benchmark.compare` writes them),
 groups them by method, and draws per method the mean over seeds of ``--metric`` at each
-evaluation point with the min-max range over seeds shaded. The references are levels,
+evaluation point with the min-max range over seeds shaded; runs of several envs give one
+panel per env side by side (a method in the same color in each). The references are levels,
 dashed: the source expert executed in the target (the bundle's stats) and the ground-truth
 oracle (``PPO (ground truth)``: the mean of its seeds' final evaluations). Methods that take
 no target steps (BC) are drawn as levels too (their final mean, dotted).
@@ -48,34 +49,48 @@ def curves(runs: list[dict[str, Any]], metric: str) -> dict[str, dict[str, np.nd
 
 
 def draw_curves(runs: list[dict[str, Any]], metric: str, path: str | pathlib.Path, title: str | None = None) -> None:
-    """The figure: one line per method with its min-max band, dashed reference levels."""
+    """The figure: one panel per env of ``runs``, in each one line per method with its min-max band.
+
+    The panels come in the order their envs first appear in ``runs``; the dashed reference levels
+    are drawn in each; a method keeps its color in every panel, and one legend names them all.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    env_ids = {run["env_id"] for run in runs}
-    if len(env_ids) != 1:
-        raise ValueError(f"One figure per env: these runs come from {sorted(env_ids)}.")
-    (env_id,) = env_ids
-    data = curves(runs, metric)
-    fig, ax = plt.subplots(figsize=(10, 4.5))
-    colors = iter(plt.get_cmap("tab20").colors * 2)  # one color per method, for up to 20 methods
-    for label, c in sorted(data.items()):
-        color = next(colors)
-        name = f"{label} ({int(c['n'])} seeds)"
-        if label == ORACLE or not c["steps"].any():  # the oracle, and BC (no target steps): levels
-            ax.axhline(c["mean"][-1], color=color, ls="--" if label == ORACLE else ":", lw=1.5, label=name)
-            continue
-        ax.plot(c["steps"], c["mean"], color=color, lw=1.8, marker="o", ms=3, label=name)
-        ax.fill_between(c["steps"], c["low"], c["high"], color=color, alpha=0.15)
-    expert = odirl_envs.load_stats(odirl_envs.pair_of(env_id).name)["target"]
-    if metric in expert:
-        ax.axhline(expert[metric], color="black", ls="--", lw=1.2, label="expert (source) in target")
-    ax.set_xlabel("target steps")
-    ax.set_ylabel(metric.replace("_", " "))
-    ax.set_title(title or f"{env_id}: mean over seeds, min-max shaded", fontsize=10)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    env_ids = list(dict.fromkeys(run["env_id"] for run in runs))
+    if not env_ids:
+        raise ValueError("No runs to draw: the folders hold no run JSON of the chosen methods.")
+    labels = sorted({run["label"] for run in runs})
+    palette = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20").colors  # tab20's pairs look alike
+    color = {label: palette[i % len(palette)] for i, label in enumerate(labels)}
+    fig, axes = plt.subplots(1, len(env_ids), figsize=(4 + 5 * len(env_ids), 4.5), squeeze=False)
+    legend: dict[str, Any] = {}  # the legend entry of each label, from the last panel that drew it
+    for ax, env_id in zip(axes[0], env_ids, strict=True):
+        data = curves([run for run in runs if run["env_id"] == env_id], metric)
+        for label, c in sorted(data.items()):
+            name = label if len(env_ids) > 1 else f"{label} ({int(c['n'])} seeds)"  # panels: counts in titles
+            if label == ORACLE or not c["steps"].any():  # the oracle, and BC (no target steps): levels
+                ls = "--" if label == ORACLE else ":"
+                legend[label] = ax.axhline(c["mean"][-1], color=color[label], ls=ls, lw=1.5, label=name)
+                continue
+            (legend[label],) = ax.plot(c["steps"], c["mean"], color=color[label], lw=1.8, marker="o", ms=3, label=name)
+            ax.fill_between(c["steps"], c["low"], c["high"], color=color[label], alpha=0.15)
+        expert = odirl_envs.load_stats(odirl_envs.pair_of(env_id).name)["target"]
+        if metric in expert:
+            legend["expert"] = ax.axhline(
+                expert[metric], color="black", ls="--", lw=1.2, label="expert (source) in target"
+            )
+        ax.set_xlabel("target steps")
+        ax.set_ylabel(metric.replace("_", " "))
+        counts = sorted({int(c["n"]) for c in data.values()})
+        seeds = f"{counts[0]} seed{'s' * (counts[0] != 1)}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]} seeds"
+        ax.set_title(f"{env_id} ({seeds})" if len(env_ids) > 1 else title or f"{env_id}: mean over seeds", fontsize=10)
+    if len(env_ids) > 1:
+        fig.suptitle(title or "mean over seeds, min-max shaded", fontsize=11)
+    handles = [legend[k] for k in (*labels, "expert") if k in legend]
+    axes[0][-1].legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     save_figure(fig, path)
 
 

@@ -56,6 +56,18 @@ _DD_VARIANTS = ("ODIRL (expert_neg, replay DD)", "ODIRL (consistent, replay DD)"
 FIGURE_METHODS = (
     "PPO (ground truth)", "BC", "AIRL (target demonstrations)", *_COMPARISON, *_TRANSFER, "ODIRL (paper, replay DD)",
 )  # fmt: skip
+#: The one figure of every pair side by side (the README's): the paper's Fig. 4 methods in the target of its
+#: three tasks, DYNAIL and the replay DD; the per-pair figures have the rest.
+COMPARISON_PAIRS = ("OdirlPointMaze", "OdirlHalfCheetah", "OdirlAnt")
+COMPARISON_FIGURE_METHODS = (
+    "PPO (ground truth)",
+    "AIRL",
+    "GAIL",
+    "ODIRL (paper)",
+    "DYNAIL",
+    *_TRANSFER,
+    "ODIRL (paper, replay DD)",
+)
 #: Whose learned g(s) the reward maps show on the mazes (the paper's Fig. 3: AIRL beside ODIRL).
 REWARD_MAP_METHODS = ("AIRL", "ODIRL (paper)")
 
@@ -188,7 +200,9 @@ def write_figures(
     Per env of the pair: the learning curves of :data:`FIGURE_METHODS` (the paper's Fig. 4;
     return, and on the mazes the reached rate). On the mazes: g(s) of :data:`REWARD_MAP_METHODS`
     with their target trajectories, seed ``seeds[0]``, from the saved models (Fig. 3). On the
-    paper's maze: the alpha ablation (Fig. 6). Returns the files written.
+    paper's maze: the alpha ablation (Fig. 6). Where the runs of more than one of
+    :data:`COMPARISON_PAIRS` are there, those pairs' targets side by side (``comparison_return_mean.png``,
+    :data:`COMPARISON_FIGURE_METHODS`). Returns the files written.
     """
     from sb3_odirl.benchmark import ablation, demo
     from sb3_odirl.benchmark.figures import draw_curves
@@ -214,6 +228,17 @@ def write_figures(
         if panels:
             written.append(out / f"{env_id}_reward_maps_seed{seeds[0]}.png")
             demo.draw(panels, written[-1])
+    comparison = [
+        r
+        for p in COMPARISON_PAIRS
+        for g in PLANS[p][0]
+        if g.domain == "target" and (root / g.folder).is_dir()
+        for r in load_runs([str(root / g.folder)])
+        if r["label"] in COMPARISON_FIGURE_METHODS
+    ]
+    if len({r["env_id"] for r in comparison}) > 1:  # more than one pair's runs: the side-by-side figure
+        written.append(out / "comparison_return_mean.png")
+        draw_curves(comparison, "return_mean", written[-1], "return in the target over target steps")
     if pair == "OdirlPointMaze":
         folders = [str(root / f) for f in ("paper_maze", "paper_maze_alpha")]
         data = ablation.collect(folders, str(root / "models"), seeds, n_episodes=1)
