@@ -1,0 +1,103 @@
+"""Which behaviour does a learned reward prefer? Its sum along the rollouts of several trained policies.
+
+The reward re-training (``"AIRL (reward re-trained)"`` and the like) asks whether a learned
+reward alone teaches a fresh agent the task. When it does not, this says whether the reward is
+to blame: each policy of ``--policies`` (saved models of one benchmark folder, the same seed)
+runs deterministically in the reward model's own env, and per episode the env's true return
+and the learned reward's undiscounted sum (``g`` of the AIRL family, as the re-training uses)
+are printed side by side. A reward that is right for the task ranks the policies as the true
+return does.
+
+``python -m sb3_odirl.benchmark.reward_along_rollouts benchmarks/locomotion_target/HalfCheetah
+--reward-of AIRL --policies AIRL "AIRL (reward re-trained)" --seed 0`` reads the models from
+``--models`` (default: where the runner saves them, ``benchmarks/models/<folder under benchmarks>``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_odirl.benchmark.methods import METHODS, load_run_model, run_model_path
+from sb3_odirl.benchmark.provenance import provenance
+
+
+def load_policy(models_dir: str | pathlib.Path, label: str, seed: int) -> Any:
+    """The saved model of a run: the adversarial methods' facade, or the plain PPO of the oracle and re-trainings."""
+    if METHODS[label][0] in ("ppo", "retrain"):
+        from stable_baselines3 import PPO
+
+        path = run_model_path(models_dir, label, seed)
+        if not path.is_file():
+            raise FileNotFoundError(f"No saved model of {label!r} seed {seed} at {path}: run it first.")
+        return PPO.load(path, device="cpu")
+    if METHODS[label][0] not in ("airl", "gail", "odirl", "dynail"):
+        raise ValueError(f"{label!r} has no single saved policy to roll out; pick an adversarial method, PPO or BC.")
+    return load_run_model(models_dir, label, seed, "reward_along_rollouts")
+
+
+def learned_reward_along(reward_model: Any, policy: Any, n_episodes: int = 1, seed: int = 0) -> list[dict[str, float]]:
+    """Per episode of ``policy`` (deterministic) in ``reward_model``'s env: true return, learned reward sum, length.
+
+    Episode ``i`` starts from ``reset(seed=seed + i)``; the learned reward is ``reward_model``'s
+    unshaped one (``trainer.reward_test``: ``g`` for AIRL, ODIRL and DYNAIL), of each transition.
+    """
+    net = reward_model.trainer.reward_test
+    env = gym.make(reward_model.env_id, **(reward_model.env_kwargs or {}))
+    episodes = []
+    for i in range(n_episodes):
+        obs, _ = env.reset(seed=seed + i)
+        true_return, learned, length, done = 0.0, 0.0, 0, False
+        while not done:
+            action, _ = policy.predict(obs, deterministic=True)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            learned += float(net.predict(obs[None], action[None], next_obs[None], np.array([terminated]))[0])
+            true_return, length, done = true_return + float(reward), length + 1, terminated or truncated
+            obs = next_obs
+        episodes.append({"true_return": true_return, "learned_reward_sum": learned, "length": length})
+    env.close()
+    return episodes
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line; see the module docstring."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_odirl.benchmark.reward_along_rollouts", description=__doc__)
+    parser.add_argument("folder", help="the benchmark folder of the runs, e.g. benchmarks/locomotion_target/Ant")
+    parser.add_argument("--reward-of", required=True, help="the run whose learned reward is summed, e.g. AIRL")
+    parser.add_argument("--policies", nargs="+", required=True, help="the runs whose policies roll out")
+    parser.add_argument("--seed", type=int, default=0, help="the runs' seed (and the first episode's reset seed)")
+    parser.add_argument("--episodes", type=int, default=1)
+    parser.add_argument("--models", default=None, help="the models folder (default: the runner's for FOLDER)")
+    parser.add_argument("--out", default=None, help="also write the results as JSON here")
+    args = parser.parse_args(argv)
+    unknown = sorted({args.reward_of, *args.policies} - set(METHODS))
+    if unknown:
+        parser.error(f"Unknown methods {unknown}; known: {', '.join(METHODS)}.")
+    folder = pathlib.Path(args.folder)
+    if args.models is None and not folder.is_relative_to("benchmarks"):
+        parser.error(f"{folder} is not under benchmarks/: say where its models are with --models.")
+    models = pathlib.Path(args.models or pathlib.Path("benchmarks/models") / folder.relative_to("benchmarks"))
+    started = time.time()
+    reward_model = load_run_model(models, args.reward_of, args.seed, "reward_along_rollouts")
+    rows = {}
+    print(f"| policy (seed {args.seed}) | true return | sum of {args.reward_of}'s learned reward | length |")
+    print("|---|---|---|---|")
+    for label in args.policies:
+        rows[label] = learned_reward_along(
+            reward_model, load_policy(models, label, args.seed), args.episodes, args.seed
+        )
+        for e in rows[label]:
+            print(f"| {label} | {e['true_return']:,.0f} | {e['learned_reward_sum']:,.1f} | {e['length']} |")
+    if args.out:
+        result = {"reward_of": args.reward_of, "seed": args.seed, "episodes": rows, "provenance": provenance(started)}
+        pathlib.Path(args.out).write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()

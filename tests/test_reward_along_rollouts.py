@@ -1,0 +1,74 @@
+"""The learned reward summed along trained policies' rollouts: the sums are the episodes' own."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sb3_odirl import AIRL
+from sb3_odirl.benchmark.methods import run_model_path
+from sb3_odirl.benchmark.reward_along_rollouts import learned_reward_along, main
+
+ENV = "OdirlPointMaze-target-v1"
+TINY = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)
+
+
+class CountingReward:
+    """A reward of 1 per transition, 10 on terminal ones: the sum must count the episode's steps."""
+
+    def predict(self, obs, acts, next_obs, dones):
+        return np.where(dones, 10.0, 1.0)
+
+
+class ConstantPolicy:
+    def predict(self, obs, deterministic=True):
+        return np.array([0.5, -0.25], dtype=np.float32), None
+
+
+def test_the_sums_are_the_episodes_true_return_and_learned_reward():
+    model = AIRL("MlpPolicy", ENV, seed=0, policy_kwargs=dict(net_arch=[8]), **TINY)
+    (real,) = learned_reward_along(model, ConstantPolicy(), n_episodes=1, seed=3)
+    env = gym.make(ENV)
+    obs, _ = env.reset(seed=3)
+    true_return, learned, steps, done = 0.0, 0.0, 0, False
+    while not done:
+        action = ConstantPolicy().predict(obs)[0]
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        learned += float(
+            model.trainer.reward_test.predict(obs[None], action[None], next_obs[None], np.array([terminated]))[0]
+        )
+        true_return, steps, done, obs = true_return + reward, steps + 1, terminated or truncated, next_obs
+    assert real["length"] == steps == 300  # the maze's fixed horizon
+    assert real["true_return"] == pytest.approx(true_return)
+    assert real["learned_reward_sum"] == pytest.approx(learned)
+    assert learned != pytest.approx(0.0)  # a real net's reward, not a constant zero
+
+
+def test_each_episode_starts_from_its_own_reset_seed(monkeypatch):
+    model = AIRL("MlpPolicy", ENV, seed=0, policy_kwargs=dict(net_arch=[8]), **TINY)
+    monkeypatch.setattr(type(model.trainer), "reward_test", property(lambda self: CountingReward()))
+    first, second = learned_reward_along(model, ConstantPolicy(), n_episodes=2, seed=0)
+    assert first["learned_reward_sum"] == second["learned_reward_sum"] == 300.0  # no terminal step on the maze
+    assert first["true_return"] != second["true_return"]  # reset(seed=0) and reset(seed=1) start apart
+
+
+def test_command_line_reads_the_saved_runs_and_refuses_unknown_methods(tmp_path, capsys):
+    from stable_baselines3 import PPO
+
+    models = tmp_path / "models"
+    models.mkdir()
+    AIRL("MlpPolicy", ENV, seed=0, policy_kwargs=dict(net_arch=[8]), **TINY).save(run_model_path(models, "AIRL", 0))
+    PPO("MlpPolicy", ENV, seed=0, n_steps=64).save(run_model_path(models, "AIRL (reward re-trained)", 0))
+    out = tmp_path / "r.json"
+    argv = [str(tmp_path), "--models", str(models), "--reward-of", "AIRL", "--out", str(out)]
+    main([*argv, "--policies", "AIRL", "AIRL (reward re-trained)"])
+    result = json.loads(out.read_text())
+    assert set(result["episodes"]) == {"AIRL", "AIRL (reward re-trained)"} and "commit" in result["provenance"]
+    assert "| AIRL (reward re-trained) |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main([*argv, "--policies", "AIRL (not a method)"])
+    with pytest.raises(FileNotFoundError, match="run it first"):
+        main([*argv, "--policies", "PPO (ground truth)"])
