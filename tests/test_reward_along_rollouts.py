@@ -72,3 +72,7 @@ def test_command_line_reads_the_saved_runs_and_refuses_unknown_methods(tmp_path,
         main([*argv, "--policies", "AIRL (not a method)"])
     with pytest.raises(FileNotFoundError, match="run it first"):
         main([*argv, "--policies", "PPO (ground truth)"])
+    (tmp_path / "summary.json").write_text("{}")  # a benchmark folder: its tables read every *_seed*.json
+    with pytest.raises(SystemExit):
+        main([*argv[:-1], str(tmp_path / "AIRL_seed0.json"), "--policies", "AIRL"])
+    assert not (tmp_path / "AIRL_seed0.json").exists()

@@ -9,7 +9,8 @@ are printed side by side. A reward that is right for the task ranks the policies
 return does.
 
 ``python -m sb3_odirl.benchmark.reward_along_rollouts benchmarks/locomotion_target/HalfCheetah
---reward-of AIRL --policies AIRL "AIRL (reward re-trained)" --seed 0`` reads the models from
+--reward-of AIRL --policies AIRL "AIRL (reward re-trained)" --seed 0 --out
+benchmarks/reward_along_rollouts/HalfCheetah_AIRL_seed0.json`` reads the models from
 ``--models`` (default: where the runner saves them, ``benchmarks/models/<folder under benchmarks>``).
 """
 
@@ -83,6 +84,11 @@ def main(argv: list[str] | None = None) -> None:
     if args.models is None and not folder.is_relative_to("benchmarks"):
         parser.error(f"{folder} is not under benchmarks/: say where its models are with --models.")
     models = pathlib.Path(args.models or pathlib.Path("benchmarks/models") / folder.relative_to("benchmarks"))
+    if args.out and (pathlib.Path(args.out).parent / "summary.json").exists():
+        parser.error(
+            f"--out {args.out} is in a benchmark folder, whose tables would read it as a run: "
+            "write it elsewhere, e.g. benchmarks/reward_along_rollouts/."
+        )
     started = time.time()
     reward_model = load_run_model(models, args.reward_of, args.seed, "reward_along_rollouts")
     rows = {}
