@@ -70,7 +70,9 @@ def test_command_line_reads_the_saved_runs_and_refuses_unknown_methods(tmp_path,
     assert "| AIRL (reward re-trained) |" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main([*argv, "--policies", "AIRL (not a method)"])
-    with pytest.raises(FileNotFoundError, match="run it first"):
+    with pytest.raises(
+        FileNotFoundError, match=r"run 'PPO \(ground truth\)' seed 0 in the same benchmark folder first"
+    ):
         main([*argv, "--policies", "PPO (ground truth)"])
     (tmp_path / "summary.json").write_text("{}")  # a benchmark folder: its tables read every *_seed*.json
     with pytest.raises(SystemExit):

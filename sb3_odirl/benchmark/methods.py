@@ -250,16 +250,29 @@ def run_model_path(models_dir: str | os.PathLike, label: str, seed: int) -> path
 
 
 def load_run_model(models_dir: str | os.PathLike, label: str, seed: int, needed_by: str) -> Any:
-    """The saved model of the run ``label`` / ``seed`` in ``models_dir``, loaded with its method's class."""
+    """The saved model of the run ``label`` / ``seed`` in ``models_dir``, loaded with its method's class.
+
+    The adversarial methods load as their facades, the oracle and the reward re-trainings as SB3's
+    PPO; ``needed_by`` names the caller in the error when the model is missing.
+    """
+    from stable_baselines3 import PPO
+
     from sb3_odirl import AIRL, DYNAIL, GAIL, ODIRL
 
+    classes = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL, "ppo": PPO, "retrain": PPO}
+    algo = METHODS[label][0]
+    if algo not in classes:
+        raise ValueError(
+            f"{needed_by} needs a saved model of {label!r}, which has none to load here: pick an adversarial "
+            "method, the PPO oracle or a reward re-training."
+        )
     path = run_model_path(models_dir, label, seed)
     if not path.is_file():
         raise FileNotFoundError(
-            f"{needed_by!r} re-trains the reward of the run {label!r} seed {seed}, but its model {path} is missing: "
+            f"{needed_by} needs the saved model of the run {label!r} seed {seed}, but {path} is missing: "
             f"run {label!r} seed {seed} in the same benchmark folder first."
         )
-    return {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL}[METHODS[label][0]].load(path)
+    return classes[algo].load(path)
 
 
 def checkpoint_for(

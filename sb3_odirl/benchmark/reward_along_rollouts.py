@@ -25,22 +25,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_odirl.benchmark.methods import METHODS, load_run_model, run_model_path
+from sb3_odirl.benchmark.methods import METHODS, load_run_model
 from sb3_odirl.benchmark.provenance import provenance
-
-
-def load_policy(models_dir: str | pathlib.Path, label: str, seed: int) -> Any:
-    """The saved model of a run: the adversarial methods' facade, or the plain PPO of the oracle and re-trainings."""
-    if METHODS[label][0] in ("ppo", "retrain"):
-        from stable_baselines3 import PPO
-
-        path = run_model_path(models_dir, label, seed)
-        if not path.is_file():
-            raise FileNotFoundError(f"No saved model of {label!r} seed {seed} at {path}: run it first.")
-        return PPO.load(path, device="cpu")
-    if METHODS[label][0] not in ("airl", "gail", "odirl", "dynail"):
-        raise ValueError(f"{label!r} has no single saved policy to roll out; pick an adversarial method, PPO or BC.")
-    return load_run_model(models_dir, label, seed, "reward_along_rollouts")
 
 
 def learned_reward_along(reward_model: Any, policy: Any, n_episodes: int = 1, seed: int = 0) -> list[dict[str, float]]:
@@ -96,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---|---|---|")
     for label in args.policies:
         rows[label] = learned_reward_along(
-            reward_model, load_policy(models, label, args.seed), args.episodes, args.seed
+            reward_model, load_run_model(models, label, args.seed, "reward_along_rollouts"), args.episodes, args.seed
         )
         for e in rows[label]:
             print(f"| {label} | {e['true_return']:,.0f} | {e['learned_reward_sum']:,.1f} | {e['length']} |")
