@@ -157,6 +157,24 @@ def test_a_summary_shows_the_evaluations_so_far_of_a_run_killed_half_way(tmp_pat
     assert shown["label"] == "AIRL (in progress)" and shown["final"] == history[-1]
 
 
+def test_a_summary_is_rewritten_only_when_its_runs_change(tmp_path):
+    from sb3_odirl.benchmark.compare import write_summary
+
+    run = {"label": "AIRL", "env_id": "OdirlAnt-target-v0", "seed": 0, "history": [], "final": {"return_mean": 1.0}}
+    (tmp_path / "AIRL_seed0.json").write_text(json.dumps(run))
+    write_summary(tmp_path, ["GAIL seed 0"], 0.0)
+    first = (tmp_path / "summary.json").read_text()
+    write_summary(tmp_path, ["GAIL seed 0"], 1.0)  # another call, nothing new: its provenance is not written
+    assert (tmp_path / "summary.json").read_text() == first
+    (tmp_path / "GAIL_seed0.json").write_text(json.dumps({**run, "label": "GAIL"}))
+    write_summary(tmp_path, [], 1.0)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert not summary["partial"] and [r["label"] for r in summary["runs"]] == ["AIRL", "GAIL"]
+    (tmp_path / "summary.json").write_text("{")  # a damaged summary is rebuilt from the run files
+    write_summary(tmp_path, [], 1.0)
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == summary["runs"]
+
+
 def test_figures_are_drawn_from_the_runs_and_saved_models_that_are_there(tmp_path):
     from sb3_odirl import AIRL, ODIRL
     from sb3_odirl.benchmark.runner import models_dir, write_figures

@@ -86,7 +86,8 @@ def write_summary(
 
     With ``checkpoints`` (and the runs' ``env_id``), ``in_progress`` holds the evaluations so far of
     the missing runs that have a checkpoint there (:func:`in_progress`). Written atomically (several
-    processes may share a folder).
+    processes may share a folder). A summary whose content would not change is left as it is, so that
+    its provenance says which command last changed it, not which last looked at it.
     """
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*_seed*.json"))]
     resumed = {
@@ -100,8 +101,16 @@ def write_summary(
         "resumed": resumed,  # run: the target steps each resume started from
         "runs": runs,
         "in_progress": in_progress(missing, checkpoints, env_id) if checkpoints is not None and env_id else {},
-        "provenance": provenance(started),
     }
+    previous = out / "summary.json"
+    if previous.exists():
+        try:
+            unchanged = {k: v for k, v in json.loads(previous.read_text()).items() if k != "provenance"} == summary
+        except json.JSONDecodeError:  # an unreadable summary is rewritten from the run files
+            unchanged = False
+        if unchanged:
+            return
+    summary["provenance"] = provenance(started)
     tmp = out / f"summary.json.{os.getpid()}.tmp"
     tmp.write_text(json.dumps(summary, indent=1) + "\n")
     os.replace(tmp, out / "summary.json")
