@@ -102,10 +102,10 @@ def write_summary(
         "runs": runs,
         "in_progress": in_progress(missing, checkpoints, env_id) if checkpoints is not None and env_id else {},
     }
-    previous = out / "summary.json"
-    if previous.exists():
+    path = out / "summary.json"
+    if path.exists():
         try:
-            unchanged = {k: v for k, v in json.loads(previous.read_text()).items() if k != "provenance"} == summary
+            unchanged = {k: v for k, v in json.loads(path.read_text()).items() if k != "provenance"} == summary
         except json.JSONDecodeError:  # an unreadable summary is rewritten from the run files
             unchanged = False
         if unchanged:
@@ -113,7 +113,7 @@ def write_summary(
     summary["provenance"] = provenance(started)
     tmp = out / f"summary.json.{os.getpid()}.tmp"
     tmp.write_text(json.dumps(summary, indent=1) + "\n")
-    os.replace(tmp, out / "summary.json")
+    os.replace(tmp, path)
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m sb3_odirl.benchmark.compare") -> None:
