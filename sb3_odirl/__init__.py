@@ -7,6 +7,7 @@ from sb3_odirl.i2l import I2L
 from sb3_odirl.odirl import ODIRL, ODIRLTrainer, dd_logit_offsets
 from sb3_odirl.reward_env import LearnedRewardVecEnv, learned_reward_env
 from sb3_odirl.sail import SAIL
+from sb3_odirl.surrogate_irl import SurrogateIRL
 from sb3_odirl.transfer import AIRLOnSource
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "DynamicsDifference",
     "LearnedRewardVecEnv",
     "ODIRLTrainer",
+    "SurrogateIRL",
     "dd_logit_offsets",
     "learned_reward_env",
 ]

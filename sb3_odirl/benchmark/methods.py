@@ -59,15 +59,10 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     # The state-only gate without the comparison's BC start (the generator starts uncommitted to the source's
     # route): tuning seeds 104-109, 5 of 6 at the goal against 3 of 6 with the BC start.
-    "I2L (quality-gated exploration, state-only g, no BC start)": (
-        "i2l",
-        {
-            "exploration_bonus": {"beta": 2.0},
-            "gate_by_buffer_quality": True,
-            "state_only": True,
-            "bc_pretrain_samples": 0,
-        },
-    ),
+    # Since 2026-12-22 this library's transfer method, sb3_odirl.SurrogateIRL, whose defaults are these settings
+    # (the runs before it: "i2l" with exploration_bonus {beta 2}, gate_by_buffer_quality, state_only and
+    # bc_pretrain_samples 0; the same model, zoo_configs/surrogate_irl.yml).
+    "I2L (quality-gated exploration, state-only g, no BC start)": ("surrogate_irl", {}),
     "I2L (quality-gated exploration, state-only g, no BC start, reward re-trained)": (
         "retrain",
         {"reward_of": "I2L (quality-gated exploration, state-only g, no BC start)"},
@@ -288,12 +283,13 @@ def train_and_evaluate(
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_odirl import AIRL, BC, DYNAIL, GAIL, I2L, ODIRL, SAIL
+    from sb3_odirl import BC, ODIRL, SAIL
     from sb3_odirl.adversarial import with_normalized_features
     from sb3_odirl.benchmark.evaluation import evaluate
     from sb3_odirl.reward_env import learned_reward_env
     from sb3_odirl.transfer import AIRLOnSource
     from sb3_odirl.zoo.config import evaluate_expressions
+    from sb3_odirl.zoo.integration import OUR_ALGOS
 
     th.set_num_threads(1)
     algo, method_overrides = METHODS[label]
@@ -353,9 +349,7 @@ def train_and_evaluate(
         per_round = model.n_steps * model.n_envs
     else:
         critic_reward = kwargs.pop("critic_reward", None)
-        model = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL, "i2l": I2L}[algo](
-            policy, env_id, seed=seed, **kwargs
-        )
+        model = OUR_ALGOS[algo](policy, env_id, seed=seed, **kwargs)  # the adversarial facades
         if critic_reward is not None:  # #42's screen: I2L's critic c(s') in the generator's reward
             from sb3_odirl.critic_reward import CriticStateReward
 
@@ -484,10 +478,9 @@ def load_run_model(models_dir: str | os.PathLike, label: str, seed: int, needed_
     """
     from stable_baselines3 import PPO
 
-    from sb3_odirl import AIRL, DYNAIL, GAIL, I2L, ODIRL, SAIL
+    from sb3_odirl.zoo.integration import OUR_ALGOS
 
-    classes = {"airl": AIRL, "gail": GAIL, "odirl": ODIRL, "dynail": DYNAIL, "i2l": I2L, "sail": SAIL}
-    classes.update(ppo=PPO, retrain=PPO)
+    classes = {**OUR_ALGOS, "ppo": PPO, "retrain": PPO}
     algo = METHODS[label][0]
     if algo not in classes:
         raise ValueError(

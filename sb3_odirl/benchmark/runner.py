@@ -86,6 +86,9 @@ _EXPLORATION = (
     "I2L (quality-gated exploration)",
     "I2L (quality-gated exploration, reward re-trained)",
     "I2L (quality-gated exploration, reward re-trained with the bonus)",
+    # The method chosen (sb3_odirl.SurrogateIRL: the state-only gate without the BC start) and its reward re-trained.
+    "I2L (quality-gated exploration, state-only g, no BC start)",
+    "I2L (quality-gated exploration, state-only g, no BC start, reward re-trained)",
 )
 _DD_ESTIMATORS = ("ODIRL (paper, replay DD)", "ODIRL (paper, classifiers+support DD)")
 #: The variants with the replay DD (not the paper's; docs/dd-estimators.md).

@@ -24,11 +24,20 @@ from sb3_odirl.dynail import DYNAIL
 from sb3_odirl.i2l import I2L
 from sb3_odirl.odirl import CORRECTIONS, ODIRL
 from sb3_odirl.sail import SAIL
+from sb3_odirl.surrogate_irl import SurrogateIRL
 from sb3_odirl.zoo.config import INHERIT_KEY, config_path, load_hyperparams
 
 #: Our algorithms, by zoo name.
 # SAIL is a PPO subclass (sb3_odirl/sail.py); rl-zoo's PPO sampler tunes its generator.
-OUR_ALGOS: dict[str, type] = {"odirl": ODIRL, "airl": AIRL, "gail": GAIL, "dynail": DYNAIL, "i2l": I2L, "sail": SAIL}
+OUR_ALGOS: dict[str, type] = {
+    "odirl": ODIRL,
+    "airl": AIRL,
+    "gail": GAIL,
+    "dynail": DYNAIL,
+    "i2l": I2L,
+    "sail": SAIL,
+    "surrogate_irl": SurrogateIRL,
+}
 #: Keys rl_zoo3's ExperimentManager consumes itself (exp_manager._preprocess_hyperparams).
 ZOO_KEYS = frozenset(
     {
@@ -177,7 +186,7 @@ def sample_i2l_params(trial: Any, n_actions: int, n_envs: int, additional_args: 
 
 
 def register() -> None:
-    """Make odirl, airl, gail, dynail and i2l zoo algorithms, with their Optuna samplers (idempotent)."""
+    """Make our algorithms (:data:`OUR_ALGOS`) zoo algorithms, with their Optuna samplers (idempotent)."""
     import rl_zoo3
     import rl_zoo3.exp_manager
     from imitation.policies.base import NormalizeFeaturesExtractor
@@ -192,6 +201,7 @@ def register() -> None:
     HYPERPARAMS_SAMPLER["gail"] = sample_adversarial_params
     HYPERPARAMS_SAMPLER["dynail"] = sample_dynail_params
     HYPERPARAMS_SAMPLER["i2l"] = sample_i2l_params
+    HYPERPARAMS_SAMPLER["surrogate_irl"] = sample_i2l_params
     HYPERPARAMS_SAMPLER["sail"] = HYPERPARAMS_SAMPLER["ppo"]
 
 
