@@ -76,6 +76,8 @@ _RETRAINED = (
     "DYNAIL (reward re-trained)",
     "I2L (reward re-trained)",
 )
+#: The transfer method of issue #42 (sb3_odirl.SurrogateIRL), under the label of its screens.
+TRANSFER_METHOD = "I2L (quality-gated exploration, state-only g, no BC start)"
 #: Issue #42's candidates and their references: I2L with the exploration bonus, the oracle with the same
 #: bonus, I2L with the quality gate, and the re-trainings of their rewards (each after the run it reads).
 _EXPLORATION = (
@@ -87,7 +89,7 @@ _EXPLORATION = (
     "I2L (quality-gated exploration, reward re-trained)",
     "I2L (quality-gated exploration, reward re-trained with the bonus)",
     # The method chosen (sb3_odirl.SurrogateIRL: the state-only gate without the BC start) and its reward re-trained.
-    "I2L (quality-gated exploration, state-only g, no BC start)",
+    TRANSFER_METHOD,
     "I2L (quality-gated exploration, state-only g, no BC start, reward re-trained)",
 )
 _DD_ESTIMATORS = ("ODIRL (paper, replay DD)", "ODIRL (paper, classifiers+support DD)")
@@ -98,9 +100,10 @@ _DD_VARIANTS = ("ODIRL (expert_neg, replay DD)", "ODIRL (consistent, replay DD)"
 #: baselines and the DD-estimator issue's replay DD; the oracle and BC are drawn as levels.
 FIGURE_METHODS = (
     "PPO (ground truth)", "BC", "AIRL (target demonstrations)", *_COMPARISON, *_TRANSFER, "ODIRL (paper, replay DD)",
+    TRANSFER_METHOD,
 )  # fmt: skip
 #: The one figure of every pair side by side (the README's): the paper's Fig. 4 methods in the target of its
-#: three tasks, DYNAIL and the replay DD; the per-pair figures have the rest.
+#: three tasks (I2L and SAIL among them), DYNAIL, the replay DD and SurrogateIRL; the per-pair figures have the rest.
 COMPARISON_PAIRS = ("OdirlPointMaze", "OdirlHalfCheetah", "OdirlAnt")
 COMPARISON_FIGURE_METHODS = (
     "PPO (ground truth)",
@@ -108,8 +111,11 @@ COMPARISON_FIGURE_METHODS = (
     "GAIL",
     "ODIRL (paper)",
     "DYNAIL",
+    "I2L",
+    "SAIL",
     *_TRANSFER,
     "ODIRL (paper, replay DD)",
+    TRANSFER_METHOD,
 )
 #: Whose learned g(s) the reward maps show on the mazes (the paper's Fig. 3: AIRL beside ODIRL).
 REWARD_MAP_METHODS = ("AIRL", "ODIRL (paper)")
