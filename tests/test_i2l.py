@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import subprocess
 import sys
 import textwrap
@@ -247,22 +248,26 @@ def test_every_pairs_target_has_an_entry_with_the_comparisons_generator_and_budg
         assert i2l == airl, env_id  # inherit: airl, and no setting of its own (I2L's are the class's defaults)
 
 
-def test_tiny_learn_on_the_paper_maze_through_the_zoo_and_the_benchmark_label(tmp_path):
-    from sb3_odirl.benchmark.compare import main as compare_main
-
-    tiny = ["n_steps:64", "n_envs:2", "batch_size:64", "n_epochs:1", "demo_batch_size:128"]
-    tiny += ["bc_pretrain_samples:256", "critic_warmup_updates:5", "buffer_size:1"]
-    logs = tmp_path / "logs"
-    argv = ["--algo", "i2l", "--env", PAPER_MAZE, "-n", "768", "--seed", "3", "--log-folder", str(logs)]
+def zoo_train_on_the_paper_maze(algo: str, params: list[str], logs) -> pathlib.Path:
+    """``python -m sb3_odirl.train`` of ``algo`` for 768 steps, seed 3, with rl-zoo's ``-params``; the saved model."""
+    argv = ["--algo", algo, "--env", PAPER_MAZE, "-n", "768", "--seed", "3", "--log-folder", str(logs)]
     out = subprocess.run(
-        [sys.executable, "-m", "sb3_odirl.train", *argv, "-params", *tiny],
+        [sys.executable, "-m", "sb3_odirl.train", *argv, "-params", *params],
         capture_output=True,
         text=True,
         timeout=300,
         env=ONE_THREAD,
     )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    model = I2L.load(logs / "i2l" / f"{PAPER_MAZE}_1" / f"{PAPER_MAZE}.zip")
+    return pathlib.Path(logs) / algo / f"{PAPER_MAZE}_1" / f"{PAPER_MAZE}.zip"
+
+
+def test_tiny_learn_on_the_paper_maze_through_the_zoo_and_the_benchmark_label(tmp_path):
+    from sb3_odirl.benchmark.compare import main as compare_main
+
+    tiny = ["n_steps:64", "n_envs:2", "batch_size:64", "n_epochs:1", "demo_batch_size:128"]
+    tiny += ["bc_pretrain_samples:256", "critic_warmup_updates:5", "buffer_size:1"]
+    model = I2L.load(zoo_train_on_the_paper_maze("i2l", tiny, tmp_path / "logs"))
     assert model.num_timesteps == 768 and model.bc_pretrained
     assert len(model.buffer) == 1 and model.trainer._disc_step > 0  # 2 envs x 384 steps: episodes of 300 ended
 

@@ -13,7 +13,7 @@ import yaml
 
 from sb3_odirl import I2L, SurrogateIRL
 from sb3_odirl.exploration import RandomNetworkDistillationBonus
-from tests.test_i2l import ONE_THREAD, PAPER_MAZE, TINY_CRITIC, _first_rollout_rewards
+from tests.test_i2l import ONE_THREAD, PAPER_MAZE, TINY_CRITIC, _first_rollout_rewards, zoo_train_on_the_paper_maze
 from tests.test_odirl import MAZE, TINY
 
 #: The I2L options that the benchmark's label "I2L (quality-gated exploration, state-only g, no BC start)" ran with
@@ -117,17 +117,7 @@ def test_the_zoo_and_the_benchmark_label_train_it(tmp_path):
     label = "I2L (quality-gated exploration, state-only g, no BC start)"
     assert METHODS[label] == ("surrogate_irl", {})
     tiny = ["n_steps:64", "n_envs:2", "batch_size:64", "n_epochs:1", "demo_batch_size:128", "critic_warmup_updates:5"]
-    logs = tmp_path / "logs"
-    argv = ["--algo", "surrogate_irl", "--env", PAPER_MAZE, "-n", "768", "--seed", "3", "--log-folder", str(logs)]
-    out = subprocess.run(
-        [sys.executable, "-m", "sb3_odirl.train", *argv, "-params", *tiny],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=ONE_THREAD,
-    )
-    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    model = SurrogateIRL.load(logs / "surrogate_irl" / f"{PAPER_MAZE}_1" / f"{PAPER_MAZE}.zip")
+    model = SurrogateIRL.load(zoo_train_on_the_paper_maze("surrogate_irl", tiny, tmp_path / "logs"))
     assert model.num_timesteps == 768 and not model.bc_pretrained and model.trainer.gate_by_buffer_quality
 
     bench = ["--env", PAPER_MAZE, "--seeds", "0", "--methods", label, "-n", "768", "--evals", "1", "--episodes", "1"]
