@@ -97,6 +97,7 @@ class I2LTrainer(AIRL):
         self.imitation_weight = 1.0
         self.gated_bonus: RandomNetworkDistillationBonus | None = None
         self.full_beta = 0.0
+        self.gate_ramp_steps: int | None = None
         #: ``buffer_bc_samples`` (set by :class:`I2L`): samples of the buffer cloned into the policy after each
         #: round (times ``w`` where gated), and imitation's ``bc.BC`` that does it (None: no cloning).
         self.buffer_bc_samples = 0
@@ -116,7 +117,7 @@ class I2LTrainer(AIRL):
         super().train_gen(total_timesteps, learn_kwargs)
         self.last_surrogate_stats = self.surrogate.update(self.episodes.pop())
         if self.gate_by_buffer_quality:
-            self.set_imitation_weight(self.surrogate.quality())
+            self.set_imitation_weight(self.gate_weight())
             self.last_surrogate_stats["imitation_weight"] = self.imitation_weight
         if self.buffer_cloner is not None:
             self.last_surrogate_stats["buffer_bc_samples"] = self.clone_buffer()
@@ -145,6 +146,18 @@ class I2LTrainer(AIRL):
             dataclasses.replace(held, **{k: v[drawn] for k, v in dataclass_quick_asdict(held).items()})
         )
         return train_bc(cloner, n_batches * cloner.batch_size, cloner.batch_size) * cloner.batch_size
+
+    def gate_weight(self) -> float:
+        """The gate's ``w`` after this round: the buffer's quality, or with ``gate_ramp_steps`` at least ``t / T``.
+
+        ``t`` is the generator's step count and ``T`` the ramp's length, so the bonus has gone by ``T`` steps
+        whatever the critic says of the buffer (ours, issue #42: where the feasible way is long and far from
+        the expert's states, the quality stays low and the bonus never lets the policy settle).
+        """
+        quality = self.surrogate.quality()
+        if self.gate_ramp_steps is None:
+            return quality
+        return max(quality, min(1.0, self.gen_algo.num_timesteps / self.gate_ramp_steps))
 
     def set_imitation_weight(self, weight: float) -> None:
         """The gate's weight ``w``: the learned reward is paid times ``w``, the bonus (if any) at ``(1 - w) beta``."""
@@ -195,6 +208,9 @@ class I2L(AIRLFacade):
         [0, 1]; 0 before the buffer holds anything); the generator is paid ``w`` times the learned reward
         and, with ``exploration_bonus``, the bonus at ``(1 - w) beta``. Needs ``policy_reward="f"`` (the
         ``-log pi`` of the other forms is not the learned reward's to scale). Default False: I2L as published.
+    :param gate_ramp_steps: ours (issue #42), with ``gate_by_buffer_quality``: ``w`` is at least the generator's
+        steps over this many (``max(quality, t / T)``), so the bonus is gone by then. Default None: ``w`` is
+        the quality alone.
     :param buffer_bc_samples: ours, not I2L's (issue #42): after each round, behaviour-clone this many samples
         of the buffer's transitions into the generator's policy (imitation's ``bc.BC`` with ``bc_kwargs``;
         times ``w`` with ``gate_by_buffer_quality``), a direct pull onto the surrogate demonstrations where the
@@ -219,6 +235,7 @@ class I2L(AIRLFacade):
         critic_kwargs: dict[str, Any] | None = None,
         state_only: bool = False,
         gate_by_buffer_quality: bool = False,
+        gate_ramp_steps: int | None = None,
         buffer_bc_samples: int = 0,
         **kwargs: Any,
     ) -> None:
@@ -234,6 +251,13 @@ class I2L(AIRLFacade):
         check_number("critic_updates_per_round", critic_updates_per_round, low=0, integer=True)
         check_number("critic_warmup_updates", critic_warmup_updates, low=0, integer=True)
         check_number("buffer_bc_samples", buffer_bc_samples, low=0, integer=True, hint="0: no cloning of the buffer")
+        if gate_ramp_steps is not None:
+            check_number("gate_ramp_steps", gate_ramp_steps, low=1, integer=True, hint="None: w is the quality alone")
+            if not gate_by_buffer_quality:
+                raise ValueError(
+                    "gate_ramp_steps ramps the gate's weight w; without gate_by_buffer_quality=True there is no gate. "
+                    "Set gate_by_buffer_quality=True or leave gate_ramp_steps=None."
+                )
         if critic_kwargs is not None and not isinstance(critic_kwargs, dict):
             raise TypeError(f"critic_kwargs must be a dict of WassersteinStateCritic arguments, got {critic_kwargs!r}.")
         self.i2l_kwargs = dict(
@@ -247,6 +271,7 @@ class I2L(AIRLFacade):
             **self.i2l_kwargs,
             "critic_kwargs": self.critic_kwargs,
             "gate_by_buffer_quality": gate_by_buffer_quality,
+            "gate_ramp_steps": gate_ramp_steps,
             "buffer_bc_samples": buffer_bc_samples,
         }
         super().__init__(policy, env, demonstrations, state_only=state_only, **kwargs)
@@ -265,7 +290,7 @@ class I2L(AIRLFacade):
             self.trainer.buffer_cloner = self.generator_cloner(None)
         if gate_by_buffer_quality:
             trainer = self.trainer
-            trainer.gate_by_buffer_quality = True
+            trainer.gate_by_buffer_quality, trainer.gate_ramp_steps = True, gate_ramp_steps
             trainer.venv_wrapped.reward_fn = GatedReward(trainer.venv_wrapped.reward_fn, trainer)
             if self.exploration_bonus is not None:
                 trainer.gated_bonus, trainer.full_beta = self.exploration_bonus, self.exploration_bonus.beta

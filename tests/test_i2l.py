@@ -331,6 +331,24 @@ def test_the_gate_pays_w_times_the_learned_reward_and_the_bonus_at_1_minus_w(maz
     assert np.all(_first_rollout_rewards(with_bonus) - 0.25 * plain > 0)
 
 
+def test_the_gate_ramp_makes_w_at_least_the_steps_over_the_ramp_and_ends_the_bonus(maze_demos):
+    kwargs = dict(seed=4, buffer_size=2, gate_by_buffer_quality=True, exploration_bonus=2.0, **TINY, **TINY_CRITIC)
+    half = I2L("MlpPolicy", MAZE, maze_demos, gate_ramp_steps=512, **kwargs)
+    half.learn(256)  # one round of 256 steps: the buffer is still empty (episodes of 300), its quality 0
+    assert half.surrogate.quality() == 0.0 and half.trainer.imitation_weight == pytest.approx(0.5)
+    assert half.exploration_bonus.beta == pytest.approx(1.0)
+    half.learn(512)  # past the ramp: the learned reward alone
+    assert half.trainer.imitation_weight == 1.0 and half.exploration_bonus.beta == 0.0
+    # A quality above the ramp wins: a ramp far longer than the run leaves w = quality.
+    long = I2L("MlpPolicy", MAZE, maze_demos, gate_ramp_steps=10**9, **kwargs)
+    long.learn(3 * 256)
+    assert long.surrogate.quality() > 0 and long.trainer.imitation_weight == pytest.approx(long.surrogate.quality())
+    with pytest.raises(ValueError, match="gate_by_buffer_quality=True"):
+        I2L("MlpPolicy", MAZE, maze_demos, gate_ramp_steps=100, **TINY)
+    with pytest.raises(ValueError, match="gate_ramp_steps must be >= 1"):
+        I2L("MlpPolicy", MAZE, maze_demos, gate_ramp_steps=0, gate_by_buffer_quality=True, **TINY)
+
+
 def test_the_gate_refuses_a_policy_reward_it_cannot_scale(maze_demos):
     with pytest.raises(ValueError, match="policy_reward='f'"):
         I2L("MlpPolicy", MAZE, maze_demos, gate_by_buffer_quality=True, policy_reward="logit", **TINY)
