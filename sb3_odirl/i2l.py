@@ -208,6 +208,10 @@ class I2L(AIRLFacade):
         [0, 1]; 0 before the buffer holds anything); the generator is paid ``w`` times the learned reward
         and, with ``exploration_bonus``, the bonus at ``(1 - w) beta``. Needs ``policy_reward="f"`` (the
         ``-log pi`` of the other forms is not the learned reward's to scale). Default False: I2L as published.
+    :param priority_last_states: ours (issue #42): rank the buffer's trajectories (and rate its quality) by ``c``
+        over their last this-many observations instead of all of them, so that it keeps the episodes that end
+        where the expert's end (:class:`~sb3_odirl.surrogate_demonstrations.SurrogateDemonstrations`). Default
+        None: every observation, I2L's.
     :param gate_ramp_steps: ours (issue #42), with ``gate_by_buffer_quality``: ``w`` is at least the generator's
         steps over this many (``max(quality, t / T)``), so the bonus is gone by then. Default None: ``w`` is
         the quality alone.
@@ -236,6 +240,7 @@ class I2L(AIRLFacade):
         state_only: bool = False,
         gate_by_buffer_quality: bool = False,
         gate_ramp_steps: int | None = None,
+        priority_last_states: int | None = None,
         buffer_bc_samples: int = 0,
         **kwargs: Any,
     ) -> None:
@@ -265,6 +270,7 @@ class I2L(AIRLFacade):
             rescore_interval=rescore_interval,
             critic_updates_per_round=critic_updates_per_round,
             critic_warmup_updates=critic_warmup_updates,
+            priority_last_states=priority_last_states,
         )
         self.critic_kwargs = dict(critic_kwargs or {})
         self._subclass_kwargs = {
@@ -298,6 +304,7 @@ class I2L(AIRLFacade):
 
     def _check_extra_args(self) -> None:
         expert_states = np.concatenate([np.asarray(t.obs) for t in self.demonstrations])
+        last = self.i2l_kwargs["priority_last_states"]
         try:
             critic = WassersteinStateCritic(
                 self.env.observation_space,
@@ -314,6 +321,8 @@ class I2L(AIRLFacade):
             updates_per_iteration=self.i2l_kwargs["critic_updates_per_round"],
             warmup_updates=self.i2l_kwargs["critic_warmup_updates"],
             rescore_interval=self.i2l_kwargs["rescore_interval"],
+            priority_last_states=last,
+            expert_final_states=None if last is None else np.concatenate([t.obs[-last:] for t in self.demonstrations]),
             seed=self.seed,
         )
 

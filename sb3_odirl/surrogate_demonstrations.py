@@ -159,9 +159,9 @@ class WassersteinStateCritic:
         with th.no_grad():
             return self._forward(states).cpu().numpy()
 
-    def trajectory_score(self, trajectory: Trajectory) -> float:
-        """The sum of ``c(s)`` over all of a trajectory's observations (I2L's priority)."""
-        return float(self.scores(trajectory.obs).sum())
+    def trajectory_score(self, trajectory: Trajectory, last: int | None = None) -> float:
+        """The sum of ``c(s)`` over all of a trajectory's observations (I2L's priority), or over its ``last`` ones."""
+        return float(self.scores(trajectory.obs if last is None else trajectory.obs[-last:]).sum())
 
     def train(self, buffer_states: np.ndarray, n_updates: int) -> dict[str, float]:
         """``n_updates`` RMSprop steps on ``mean c(buffer) - mean c(expert) + penalty``, each followed by the clip.
@@ -364,6 +364,12 @@ class SurrogateDemonstrations:
     :param updates_per_iteration: critic updates per iteration (I2L: 20).
     :param warmup_updates: critic updates of its first training (ours: the warm-up's length).
     :param rescore_interval: the buffer is re-scored every this many iterations (I2L: 5).
+    :param priority_last_states: ours (issue #42): a trajectory's priority is ``c`` summed over its last this
+        many observations, and :meth:`quality` compares those states with the demonstrations' last ones
+        (``expert_final_states``), so the buffer keeps the episodes that *end* where the expert's do. None
+        (default): every observation, I2L's.
+    :param expert_final_states: the demonstrations' last ``priority_last_states`` observations of each
+        trajectory (needed with ``priority_last_states``).
     :param seed: seeds :meth:`sample`'s draws.
     """
 
@@ -375,9 +381,22 @@ class SurrogateDemonstrations:
         updates_per_iteration: int = CRITIC_UPDATES,
         warmup_updates: int = 500,
         rescore_interval: int = RESCORE_INTERVAL,
+        priority_last_states: int | None = None,
+        expert_final_states: np.ndarray | None = None,
         seed: int | None = None,
     ) -> None:
         check_number("critic_updates_per_round", updates_per_iteration, low=0, integer=True)
+        if priority_last_states is not None:
+            check_number("priority_last_states", priority_last_states, low=1, integer=True, hint="None: every state")
+            if expert_final_states is None or len(expert_final_states) == 0:
+                raise ValueError(
+                    "priority_last_states needs expert_final_states, the demonstrations' last observations, to "
+                    "compare the buffer's last states with."
+                )
+        self.priority_last_states = priority_last_states
+        self.expert_final_states = (
+            None if expert_final_states is None else critic._as_states(expert_final_states, "expert_final_states")
+        )
         check_number("critic_warmup_updates", warmup_updates, low=0, integer=True)
         check_number("rescore_interval", rescore_interval, low=1, integer=True, hint="iterations between re-scorings")
         self.critic, self.buffer = critic, buffer
@@ -389,7 +408,7 @@ class SurrogateDemonstrations:
 
     def update(self, episodes: Sequence[Trajectory]) -> dict[str, float]:
         """One iteration: offer ``episodes`` (scored by the current critic), train the critic, re-score when due."""
-        kept = self.buffer.offer(episodes, self.critic.trajectory_score) if episodes else 0
+        kept = self.buffer.offer(episodes, self.priority) if episodes else 0
         stats: dict[str, float] = {"offered": float(len(episodes)), "kept": float(kept)}
         if len(self.buffer) > 0:
             n = self.warmup_updates if self.n_critic_trainings == 0 else self.updates_per_iteration
@@ -397,7 +416,7 @@ class SurrogateDemonstrations:
             self.n_critic_trainings += 1
         self.n_iterations += 1
         if len(self.buffer) > 0 and self.n_iterations % self.rescore_interval == 0:
-            self.buffer.rescore(self.critic.trajectory_score)
+            self.buffer.rescore(self.priority)
             stats["rescored"] = 1.0
         if len(self.buffer) > 0:
             stats["buffer_mean_score"] = float(np.mean(self.buffer.scores))
@@ -406,19 +425,29 @@ class SurrogateDemonstrations:
                 stats["buffer_mean_env_return"] = float(np.mean(returns))
         return stats
 
+    def priority(self, trajectory: Trajectory) -> float:
+        """A trajectory's score in the buffer: ``c`` summed over its states, or its last ``priority_last_states``."""
+        return self.critic.trajectory_score(trajectory, self.priority_last_states)
+
     def quality(self) -> float:
         """How expert-like the buffer's states are to the critic: ``mean_B c / mean_E c``, clipped to [0, 1].
 
         0 while the buffer is empty (or the critic rates the expert's states at or below 0). Every state of
-        the buffer and of the demonstrations counts, so no random draw is made. Ours (issue #42), not I2L's:
-        the weight of :class:`~sb3_odirl.i2l.I2L`'s ``gate_by_buffer_quality``.
+        the buffer and of the demonstrations counts (with ``priority_last_states``, the last ones of each),
+        so no random draw is made. Ours (issue #42), not I2L's: the weight of :class:`~sb3_odirl.i2l.I2L`'s
+        ``gate_by_buffer_quality``.
         """
         if len(self.buffer) == 0:
             return 0.0
-        expert = float(self.critic.scores(self.critic.expert_states).mean())
+        last = self.priority_last_states
+        expert_states = self.critic.expert_states if last is None else self.expert_final_states
+        buffer_states = (
+            self.buffer.states() if last is None else np.concatenate([t.obs[-last:] for t in self.buffer.trajectories])
+        )
+        expert = float(self.critic.scores(expert_states).mean())
         if expert <= 0:
             return 0.0
-        return float(np.clip(self.critic.scores(self.buffer.states()).mean() / expert, 0.0, 1.0))
+        return float(np.clip(self.critic.scores(buffer_states).mean() / expert, 0.0, 1.0))
 
     def sample(self, n: int) -> dict[str, np.ndarray]:
         """``n`` transitions of the buffer, drawn with replacement from this object's own stream."""

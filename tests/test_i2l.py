@@ -306,6 +306,39 @@ def test_buffer_quality_is_0_empty_1_on_the_experts_own_states_and_low_on_states
     assert surrogate.quality() == pytest.approx(1.0, abs=1e-6)
 
 
+def test_priority_over_the_last_states_keeps_the_episode_that_ends_where_the_expert_does():
+    expert = np.ones((50, 1), np.float32)  # the expert ends at 1.0 (a goal)
+    critic = WassersteinStateCritic(spaces.Box(-np.inf, np.inf, (1,), np.float32), expert, seed=0)
+    critic.scores = lambda states: np.asarray(states, np.float64)[:, 0]  # a fixed critic: c(s) = s
+    parks_near = states_trajectory(np.full((11, 1), 0.8, np.float32))  # near the goal all along: sum 8.8
+    arrives_late = states_trajectory(np.r_[np.zeros((8, 1)), np.ones((3, 1))].astype(np.float32))  # sum 3
+    whole = SurrogateDemonstrations(critic, PriorityTrajectoryBuffer(1), seed=0)
+    whole.buffer.offer([parks_near, arrives_late], whole.priority)
+    assert whole.buffer.trajectories == [parks_near] and whole.buffer.scores == [pytest.approx(8.8)]
+    last = SurrogateDemonstrations(
+        critic, PriorityTrajectoryBuffer(1), priority_last_states=3, expert_final_states=expert[:3], seed=0
+    )
+    last.buffer.offer([parks_near, arrives_late], last.priority)
+    assert last.buffer.trajectories == [arrives_late] and last.buffer.scores == [pytest.approx(3.0)]
+    # Its quality compares the last states with the expert's last ones: 1 here, 4/11 over every state.
+    assert last.quality() == pytest.approx(1.0)
+    whole.buffer = last.buffer
+    assert whole.quality() == pytest.approx(3 / 11)
+    with pytest.raises(ValueError, match="expert_final_states"):
+        SurrogateDemonstrations(critic, PriorityTrajectoryBuffer(1), priority_last_states=3)
+
+
+def test_i2l_hands_the_demonstrations_last_states_to_the_buffer(maze_demos):
+    model = I2L("MlpPolicy", MAZE, maze_demos, seed=2, priority_last_states=30, gate_by_buffer_quality=True, **TINY)
+    finals = np.concatenate([d.obs[-30:] for d in maze_demos])
+    np.testing.assert_allclose(model.surrogate.expert_final_states, finals, rtol=1e-6)  # as float32 states
+    model.learn(3 * 256)  # episodes of 300 have ended: the buffer holds some, the gate reads their last states
+    held = model.buffer.trajectories
+    assert held and model.trainer.imitation_weight == pytest.approx(model.surrogate.quality())
+    expected = model.critic.scores(np.concatenate([t.obs[-30:] for t in held])).mean()
+    assert model.surrogate.quality() == pytest.approx(min(1.0, expected / model.critic.scores(finals).mean()))
+
+
 def _first_rollout_rewards(model) -> np.ndarray:
     model.learn(model.trainer.gen_train_timesteps)
     return np.asarray(model.generator.rollout_buffer.rewards).ravel().copy()
