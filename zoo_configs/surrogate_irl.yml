@@ -16,7 +16,8 @@ OdirlPointMazeHardExploration-target-v0:
 
 # HalfCheetah: AIRL's entry pays the generator the logit f - log pi, which the gate cannot scale (it scales
 # the learned reward alone), so this pair takes Ant's AIRL form instead: imitation's f, output-normalized.
-# Untuned: the first screen is tuning seed 100 (benchmarks/tuning/locomotion_target/HalfCheetah_gate_f_norm).
+# Untuned. Tuning seed 100 with these settings ended at -285 at 1M, the buffer's quality at 0.02-0.05 all run long,
+# so the gate paid the bonus nearly whole (benchmarks/tuning/locomotion_target/HalfCheetah_gate_f_norm).
 OdirlHalfCheetah-target-v0:
   inherit: i2l
   policy_reward: f
