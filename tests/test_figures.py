@@ -67,18 +67,20 @@ def test_command_line_reads_the_run_files(tmp_path):
     assert (tmp_path / "c.png").is_file()
 
 
-def test_alpha_ablation_reads_each_alphas_runs_and_replays_its_saved_models(tmp_path):
+@pytest.mark.parametrize("saved_in", ["runs", "benchmarks"])  # a new run's storage, or the repository's models
+def test_alpha_ablation_reads_each_alphas_runs_and_replays_its_saved_models(tmp_path, saved_in):
     import json
 
     from sb3_odirl import ODIRL
     from sb3_odirl.benchmark.ablation import collect, draw, models_dir
     from sb3_odirl.benchmark.methods import run_model_path
 
-    folder, models = tmp_path / "paper_maze_alpha", tmp_path / "models"
+    folder, models = tmp_path / "paper_maze_alpha", tmp_path / "runs" / "models"
+    (models / "paper_maze_alpha").mkdir(parents=True)  # the storage folder exists, with or without the model
     tiny = dict(n_steps=64, batch_size=64, n_epochs=1, demo_batch_size=64, n_disc_updates_per_round=1)
     model = ODIRL("MlpPolicy", ENV, seed=0, alpha=10.0, policy_kwargs=dict(net_arch=[8]), **tiny)
-    path = run_model_path(models_dir(models, folder), "ODIRL (paper, alpha 10)", 3)
-    path.parent.mkdir(parents=True)
+    path = run_model_path(models_dir(tmp_path / saved_in / "models", folder), "ODIRL (paper, alpha 10)", 3)
+    path.parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
     folder.mkdir()
     for seed, reached in ((3, 0.25), (4, 1.0)):  # seed 4 has results but no saved model

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_odirl.benchmark.methods import run_model_path
+from sb3_odirl.benchmark.methods import find_run_model_dir, run_model_path
 from sb3_odirl.benchmark.table import load_runs
 
 #: alpha -> the benchmark method that ran it on the paper's maze.
@@ -59,9 +59,10 @@ def collect(folders: list[str], models_root: str, seeds: list[int], n_episodes: 
             if run["label"] != label or run["seed"] not in seeds:
                 continue
             reached[run["seed"]] = run["final"]["reached_rate"]
-            for folder in folders:
-                if run_model_path(models_dir(models_root, folder), label, run["seed"]).is_file():
-                    paths[run["seed"]] = trajectories(models_dir(models_root, folder), label, run["seed"], n_episodes)
+            for folder in folders:  # the run's storage folder, else the repository's (find_run_model_dir)
+                found = find_run_model_dir(models_dir(models_root, folder), label, run["seed"])
+                if run_model_path(found, label, run["seed"]).is_file():
+                    paths[run["seed"]] = trajectories(found, label, run["seed"], n_episodes)
                     break
         out[alpha] = {"label": label, "reached": reached, "paths": paths}
     return out

@@ -496,8 +496,7 @@ def write_figures(
         draw_curves(comparison, "return_mean", written[-1], "return in the target over target steps")
     if pair == "OdirlPointMaze":
         folders = [str(root / f) for f in ("paper_maze", "paper_maze_alpha")]
-        models_root = storage_dir(root) / "models"  # new runs' models, else the repository's
-        models_root = models_root if (models_root / "paper_maze").is_dir() else root / "models"
+        models_root = storage_dir(root) / "models"  # new runs' models, else each run's in the repository's
         data = ablation.collect(folders, str(models_root), seeds, n_episodes=1)
         if sum(len(d["reached"]) > 0 for d in data.values()) > 1:
             written.append(out / "paper_maze_alpha.png")
