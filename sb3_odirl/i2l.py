@@ -70,6 +70,7 @@ from sb3_odirl.surrogate_demonstrations import (
     PriorityTrajectoryBuffer,
     SurrogateDemonstrations,
     WassersteinStateCritic,
+    trajectory_states,
 )
 from sb3_odirl.validation import check_number
 
@@ -303,7 +304,7 @@ class I2L(AIRLFacade):
             trainer.set_imitation_weight(0.0)  # nothing to imitate yet: the bonus alone
 
     def _check_extra_args(self) -> None:
-        expert_states = np.concatenate([np.asarray(t.obs) for t in self.demonstrations])
+        expert_states = trajectory_states(self.demonstrations)
         last = self.i2l_kwargs["priority_last_states"]
         try:
             critic = WassersteinStateCritic(
@@ -322,7 +323,7 @@ class I2L(AIRLFacade):
             warmup_updates=self.i2l_kwargs["critic_warmup_updates"],
             rescore_interval=self.i2l_kwargs["rescore_interval"],
             priority_last_states=last,
-            expert_final_states=None if last is None else np.concatenate([t.obs[-last:] for t in self.demonstrations]),
+            expert_final_states=None if last is None else trajectory_states(self.demonstrations, last),
             seed=self.seed,
         )
 

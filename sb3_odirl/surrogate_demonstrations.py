@@ -65,6 +65,11 @@ STD_FLOOR = 1e-2
 ScoreFn = Callable[[Trajectory], float]
 
 
+def trajectory_states(trajectories: Sequence[Trajectory], last: int | None = None) -> np.ndarray:
+    """The observations of ``trajectories``, first to last of each, or only the ``last`` ones of each."""
+    return np.concatenate([np.asarray(t.obs if last is None else t.obs[-last:]) for t in trajectories])
+
+
 class WassersteinStateCritic:
     """A state-only Wasserstein critic ``c(s)``: high on the expert's states, low on the buffer's.
 
@@ -260,9 +265,9 @@ class PriorityTrajectoryBuffer:
             self._transitions = rollout.flatten_trajectories(self.trajectories)
         return self._transitions
 
-    def states(self) -> np.ndarray:
-        """All observations of the held trajectories, first to last of each."""
-        return np.concatenate([t.obs for t in self.trajectories])
+    def states(self, last: int | None = None) -> np.ndarray:
+        """All observations of the held trajectories, first to last of each, or only each one's ``last``."""
+        return trajectory_states(self.trajectories, last)
 
     def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """``n`` transitions drawn uniformly with replacement: ``obs``, ``acts``, ``next_obs``, ``dones`` arrays."""
@@ -386,6 +391,8 @@ class SurrogateDemonstrations:
         seed: int | None = None,
     ) -> None:
         check_number("critic_updates_per_round", updates_per_iteration, low=0, integer=True)
+        check_number("critic_warmup_updates", warmup_updates, low=0, integer=True)
+        check_number("rescore_interval", rescore_interval, low=1, integer=True, hint="iterations between re-scorings")
         if priority_last_states is not None:
             check_number("priority_last_states", priority_last_states, low=1, integer=True, hint="None: every state")
             if expert_final_states is None or len(expert_final_states) == 0:
@@ -397,8 +404,6 @@ class SurrogateDemonstrations:
         self.expert_final_states = (
             None if expert_final_states is None else critic._as_states(expert_final_states, "expert_final_states")
         )
-        check_number("critic_warmup_updates", warmup_updates, low=0, integer=True)
-        check_number("rescore_interval", rescore_interval, low=1, integer=True, hint="iterations between re-scorings")
         self.critic, self.buffer = critic, buffer
         self.updates_per_iteration, self.warmup_updates = updates_per_iteration, warmup_updates
         self.rescore_interval = rescore_interval
@@ -441,13 +446,10 @@ class SurrogateDemonstrations:
             return 0.0
         last = self.priority_last_states
         expert_states = self.critic.expert_states if last is None else self.expert_final_states
-        buffer_states = (
-            self.buffer.states() if last is None else np.concatenate([t.obs[-last:] for t in self.buffer.trajectories])
-        )
         expert = float(self.critic.scores(expert_states).mean())
         if expert <= 0:
             return 0.0
-        return float(np.clip(self.critic.scores(buffer_states).mean() / expert, 0.0, 1.0))
+        return float(np.clip(self.critic.scores(self.buffer.states(last)).mean() / expert, 0.0, 1.0))
 
     def sample(self, n: int) -> dict[str, np.ndarray]:
         """``n`` transitions of the buffer, drawn with replacement from this object's own stream."""
